@@ -217,7 +217,7 @@ def runner(src: str, gen) -> None:
         m3.metric("BMI", f"{cycle.inputs['bmi']:.1f}")
         m4, m5, m6 = st.columns(3)
         m4.metric("Contact time", f"{1000 * cycle.contact_time_s:.0f} ms",
-                  help="Right foot, touchdown to toe-off")
+                  help="Predicted, right foot, touchdown to toe-off")
         m5.metric("Duty factor", f"{phases.duty_factor:.2f}",
                   help="Contact time over stride duration (mean of the two feet)")
         m6.metric("Flight", f"{100 * phases.flight_fraction:.0f} %",

@@ -171,7 +171,7 @@ def requested_results(src: str, protocol: str, pa: int, seed: int) -> dict:
     server, with these settings)."""
     out = {}
     for preset in on_request_presets():
-        key = (src, sh.N_SAMPLES, protocol, preset, pa, seed)
+        key = sh.validation_key(src, sh.N_SAMPLES, protocol, preset, pa, seed)
         if key in st.session_state.get(REQUESTED, set()) or sh.validation_done(*key):
             out[preset] = run(src, protocol, preset, pa, seed)
     return out
@@ -182,7 +182,7 @@ def request_buttons(src: str, protocol: str, pa: int, seed: int, shown) -> None:
     for preset in on_request_presets():
         if preset in shown:
             continue
-        key = (src, sh.N_SAMPLES, protocol, preset, pa, seed)
+        key = sh.validation_key(src, sh.N_SAMPLES, protocol, preset, pa, seed)
         c1, c2 = st.columns([1, 2])
         c1.button(f"Validate the {preset} preset too", key=f"val_run_{preset}",
                   icon=":material/hourglass_top:", on_click=request, args=(key,))
