@@ -154,6 +154,14 @@ def test_foot_contacts_mark_a_foot_on_the_floor():
     fig = validated(bm.fig_skeleton_animation(bm.Motion(values, 0.05), min_frame_ms=1))
     feet = [f.data[1] for f in fig.frames]
     assert [np.isfinite(arr(t.x)).sum() for t in feet] == [2, 2, 0]
+    # The drawn skeleton includes the heels, so a planted foot is seen on the floor: in the
+    # rest pose the lowest drawn point is the sole (0); lifted 5 cm, it is 5 cm up.
+    lowest = [np.nanmin(arr(f.data[0].z)) for f in fig.frames]
+    assert_allclose(lowest, [skel.sole_height(), 0.005 + skel.sole_height(),
+                             0.05 + skel.sole_height()], atol=1e-6)
+    heel = skel.landmarks(values[:1])["RightHeel"][0]
+    drawn = np.column_stack([arr(getattr(fig.frames[0].data[0], c)) for c in "xyz"])
+    assert np.isclose(drawn, [heel[0], -heel[2], heel[1]], atol=1e-6).all(axis=1).any()
 
 
 def test_dot_size_and_unknown_camera(motion):
@@ -178,6 +186,24 @@ def test_update_layout_works_on_prebuilt_figures(obs, motion):
     fig.add_hline(y=0)
     assert fig.to_dict()["layout"]["title"]["text"] == "set directly"
     assert len(fig.to_dict()["layout"]["shapes"]) == 1
+
+
+def test_go_figure_of_a_library_figure_keeps_everything(obs, motion):
+    """go.Figure(fig), as a student wraps a figure to restyle it, copies the data, the
+    layout and the frames (a prebuilt spec must not give an empty figure)."""
+    for fig in (bm.fig_angle_curves(obs), bm.fig_skeleton_animation(motion),
+                bm.fig_cycle_with_spread(obs.W[0], ["RightLowerLeg.z", "Pelvis.ty"])):
+        spec = fig.to_dict()
+        copy = go.Figure(fig)
+        assert len(copy.data) == len(spec["data"]) > 0
+        assert len(copy.frames) == len(spec.get("frames", ()))
+        assert copy.layout.title.text == spec["layout"].get("title", {}).get("text")
+        assert copy.layout.yaxis.title.text == spec["layout"].get("yaxis", {}).get(
+            "title", {}).get("text")
+        copy.update_layout(title="restyled")
+        assert fig.to_dict()["layout"].get("title", {}).get("text") != "restyled"  # a copy
+    copy = go.Figure(bm.fig_angle_curves(obs, "RightLowerLeg.z"))
+    assert copy.layout.yaxis.title.text == bm.variable_label("RightLowerLeg.z")
 
 
 def test_axes_carry_anatomical_names_and_units(obs, motion):
