@@ -2,11 +2,20 @@
 
 Public names are re-exported here and by :mod:`biomotion`."""
 
-from . import _pca, _parallel, _regression, _generator, _persistence
+from . import (_pca, _parallel, _regression, _generator, _persistence, _mixed, _symmetry,
+               _masked_pca, _bands, _pooling, _mixed_cycles)
 from ._pca import *  # noqa: F401,F403
 from ._parallel import *  # noqa: F401,F403
 from ._regression import *  # noqa: F401,F403
 from ._generator import *  # noqa: F401,F403
 from ._persistence import *  # noqa: F401,F403
+from ._mixed import *  # noqa: F401,F403
+from ._symmetry import *  # noqa: F401,F403
+from ._masked_pca import *  # noqa: F401,F403
+from ._bands import *  # noqa: F401,F403
+from ._pooling import *  # noqa: F401,F403
+from ._mixed_cycles import *  # noqa: F401,F403
 
-__all__ = sorted(name for module in (_pca, _parallel, _regression, _generator, _persistence) for name in module.__all__)
+__all__ = sorted(name for module in (_pca, _parallel, _regression, _generator, _persistence,
+                                        _mixed, _symmetry, _masked_pca, _bands, _pooling,
+                                        _mixed_cycles) for name in module.__all__)
