@@ -21,9 +21,10 @@ training outputs (e.g. :func:`biomotion.model.symmetrise`) are chosen by
 leave-one-runner-out cross-validation on the training runners, so an input
 that does not generalise to new runners is shrunk towards zero.
 
-Every step is linear in ``y``: a prediction is ``H(x) @ Y`` for a "hat" matrix
-that depends on the inputs only.  Cross-validation therefore costs a few
-(n x n) products per fold, however many outputs (3600 for a cycle).
+Every step is linear in ``y``, so predictions are linear combinations of the
+training rows: the cross-validation works in their row space (at most a few
+hundred coordinates instead of 3600 outputs per cycle), and the whole ridge
+path costs one small eigendecomposition per fold.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ from __future__ import annotations
 from typing import Callable, Mapping
 
 import numpy as np
+import scipy.linalg
+import scipy.sparse
 
 from ._pca import _check_fitted
 
@@ -57,15 +60,16 @@ def runner_level(X: np.ndarray, groups) -> np.ndarray:
 
 
 class _Design:
-    """The inputs of one training set, and the hat matrices of every (degree, penalty)."""
+    """One training set's inputs: within-runner features, runners, standardised runner inputs."""
 
     def __init__(self, Xw: np.ndarray, Zb: np.ndarray, codes: np.ndarray):
         self.codes = codes
         self.n_groups = int(codes.max()) + 1
         n = len(codes)
         counts = np.bincount(codes, minlength=self.n_groups).astype(float)
-        self.Gm = np.zeros((self.n_groups, n))  # group-average operator
-        self.Gm[codes, np.arange(n)] = 1.0 / counts[codes]
+        # group-average operator, sparse: runners can be many
+        self.Gm = scipy.sparse.csr_matrix((1.0 / counts[codes], (codes, np.arange(n))),
+                                          shape=(self.n_groups, n))
         self.centre = Xw.mean(axis=0)
         sd = Xw.std(axis=0)
         self.scale = np.where(sd > _TINY, sd, 1.0)
@@ -75,72 +79,88 @@ class _Design:
         zsd = Z.std(axis=0)
         self.z_keep = zsd > _TINY
         self.z_scale = np.where(self.z_keep, zsd, 1.0)
-        self.Zs = self._z(Z)
+        self.Zs = self.z(Z)
+        # the whole ridge path from one eigendecomposition of Zs'Zs (q x q, q <= 5)
+        self.z_eig, self.z_vec = np.linalg.eigh(self.Zs.T @ self.Zs)
 
     def features(self, Xw: np.ndarray, degree: int) -> np.ndarray:
         t = (Xw - self.centre) / self.scale
         return np.column_stack([t**d for d in range(1, degree + 1)]) if t.shape[1] else t
 
-    def _z(self, Zb: np.ndarray) -> np.ndarray:
+    def z(self, Zb: np.ndarray) -> np.ndarray:
         return ((Zb - self.z_mean) / self.z_scale) * self.z_keep
 
-    def operators(self, degree: int, penalty: float):
-        """(Bw, C, Gam): beta = Bw Y, c = C Y, gamma = Gam Y."""
+    def fit(self, Y: np.ndarray, degree: int, penalties) -> list:
+        """(c, beta, gamma) of each penalty, for outputs ``Y`` (n, m)."""
         F = self.features(self.Xw, degree)
-        n = len(self.codes)
         if F.shape[1]:
             Fd = F - (self.Gm @ F)[self.codes]
-            centring = np.eye(n) - self.Gm[self.codes]
-            Bw = np.linalg.pinv(Fd, rcond=1e-10) @ centring
+            Yd = Y - (self.Gm @ Y)[self.codes]
+            beta = np.linalg.pinv(Fd, rcond=1e-10) @ Yd
         else:
-            Bw = np.zeros((0, n))
-        R = self.Gm @ (np.eye(n) - F @ Bw)  # runner intercepts r = R Y
-        C = R.mean(axis=0, keepdims=True)
-        Zs = self.Zs
-        if Zs.shape[1] and np.isfinite(penalty) and self.z_keep.any():
-            A = Zs.T @ Zs + penalty * np.eye(Zs.shape[1])
-            Gam = np.linalg.lstsq(A, Zs.T @ (R - C), rcond=None)[0]
-        else:
-            Gam = np.zeros((Zs.shape[1], n))
-        return Bw, C, Gam
+            beta = np.zeros((0, Y.shape[1]))
+        r = self.Gm @ (Y - F @ beta)  # runner intercepts (n_groups, m)
+        c = r.mean(axis=0)
+        b = self.z_vec.T @ (self.Zs.T @ (r - c))
+        out = []
+        for p in penalties:
+            if not np.isfinite(p) or not self.z_keep.any():
+                gamma = np.zeros((self.Zs.shape[1], Y.shape[1]))
+            else:
+                d = self.z_eig + p
+                inv = np.divide(1.0, d, out=np.zeros_like(d), where=d > 1e-10 * max(d.max(), 1))
+                gamma = self.z_vec @ (inv[:, None] * b)
+            out.append((c, beta, gamma))
+        return out
 
-    def hat(self, Xw_new, Zb_new, degree, penalty) -> np.ndarray:
-        """H with predictions = H @ Y, shape (m, n)."""
-        Bw, C, Gam = self.operators(degree, penalty)
-        return C + self.features(Xw_new, degree) @ Bw + self._z(Zb_new) @ Gam
+    def predict(self, Xw_new, Zb_new, degree, coef) -> np.ndarray:
+        c, beta, gamma = coef
+        return c + self.features(Xw_new, degree) @ beta + self.z(Zb_new) @ gamma
 
 
-def _cv_errors(Xw, Zb, Y, Ys, mask, codes, degrees, penalties):
-    """Leave-one-runner-out squared error over measured cells of every (transform, degree, penalty).
+def _fold_of_groups(n_groups: int, max_folds: int) -> np.ndarray:
+    """Fold of each runner: one runner per fold, or runners dealt round-robin into max_folds."""
+    return np.arange(n_groups) % max(1, min(n_groups, max_folds))
 
-    ``||H Yt - Ye||^2`` comes from Gram matrices of the outputs, O(n^2) per
-    choice instead of O(n m).  Columns measured by the same rows form a block
-    (one per cohort pattern when pooling); a block's error is over its rows.
+
+def _row_basis(Ys, max_rank: int) -> np.ndarray:
+    """Orthonormal rows spanning the rows of every candidate output matrix, (r, m).
+
+    Predictions are linear combinations of training rows, so CV in these
+    coordinates equals CV on the full outputs; beyond ``max_rank`` directions
+    the basis is the leading ``max_rank`` (randomized SVD) and CV approximates.
     """
-    patterns, block = np.unique(mask.T, axis=0, return_inverse=True)
-    blocks = [(np.flatnonzero(block.ravel() == b), patterns[b]) for b in range(len(patterns))]
-    grams = [[(Yt[:, cols] @ Yt[:, cols].T, Yt[:, cols] @ Y[:, cols].T) for cols, _ in blocks]
-             for Yt in Ys]
+    S = np.vstack(Ys)
+    if min(S.shape) <= max_rank:
+        U, s, Vt = scipy.linalg.svd(S, full_matrices=False, check_finite=False)
+        return Vt[s > s.max() * 1e-12] if s.size and s.max() > 0 else Vt[:0]
+    from sklearn.utils.extmath import randomized_svd
+
+    return randomized_svd(S, max_rank, random_state=0)[2]
+
+
+def _cv_errors(Xw, Zb, Y, Ys, mask, codes, folds, degrees, penalties, max_rank):
+    """Cross-validated squared error over measured cells of every (transform, degree, penalty)."""
+    full = mask.all()
+    if full:
+        # coordinates in the candidates' common row space: O(n r), not O(n m)
+        V = _row_basis(Ys, max_rank)
+        target = Y @ V.T
+        outside = float((Y**2).sum() - (target**2).sum())  # the same for every choice
+        coords = [Yt @ V.T for Yt in Ys]
+    else:
+        target, outside, coords = Y, 0.0, Ys
     sse = np.zeros((len(Ys), len(degrees), len(penalties)))
-    folds = []
-    for g in range(int(codes.max()) + 1):
-        tr, te = np.flatnonzero(codes != g), np.flatnonzero(codes == g)
+    for f in np.unique(folds):
+        held = folds[codes] == f
+        tr, te = np.flatnonzero(~held), np.flatnonzero(held)
         design = _Design(Xw[tr], Zb[tr], np.unique(codes[tr], return_inverse=True)[1])
-        parts = [(k, cols, te[rows[te]], rows[te]) for k, (cols, rows) in enumerate(blocks)]
-        parts = [(k, cols, rows, r, float((Y[np.ix_(rows, cols)] ** 2).sum()))
-                 for k, cols, rows, r in parts if rows.size]
-        hats = {}
-        for b, d in enumerate(degrees):
-            for c, p in enumerate(penalties):
-                H = hats[b, c] = design.hat(Xw[te], Zb[te], d, p)
-                for a, per_block in enumerate(grams):
-                    for k, cols, rows, r, base in parts:
-                        G, C = per_block[k]
-                        Hr = H[r]
-                        sse[a, b, c] += (np.einsum("ij,jk,ik->", Hr, G[np.ix_(tr, tr)], Hr)
-                                         - 2 * np.einsum("ij,ji->", Hr, C[np.ix_(tr, rows)]) + base)
-        folds.append((tr, te, hats))
-    return sse, folds
+        for a, Yt in enumerate(coords):
+            for b, d in enumerate(degrees):
+                for c, coef in enumerate(design.fit(Yt[tr], d, penalties)):
+                    err = design.predict(Xw[te], Zb[te], d, coef) - target[te]
+                    sse[a, b, c] += (err**2).sum() if full else (err[mask[te]] ** 2).sum()
+    return sse + outside
 
 
 class MixedEffectsRegression:
@@ -156,6 +176,12 @@ class MixedEffectsRegression:
     cv_min_groups : int
         Below this many runners there is no CV: the largest penalty and the
         lowest degree (the mean runner with a linear speed effect).
+    max_folds : int
+        Up to this many runners, one fold per runner (leave-one-runner-out);
+        more runners are dealt into this many folds.
+    max_rank : int
+        The CV works in the row space of the training outputs (exact); beyond
+        this many dimensions, in its leading ``max_rank`` directions.
 
     Attributes
     ----------
@@ -164,10 +190,10 @@ class MixedEffectsRegression:
     degree_, penalty_, transform_ : int, float, str
         The cross-validation's choice (``transform_`` is ``"none"`` without transforms).
     cv_table_ : ndarray, shape (n_transforms, n_degrees, n_penalties)
-        Leave-one-runner-out mean squared error of each choice (NaN without CV).
+        Cross-validated mean squared error of each choice (NaN without CV).
     cv_residuals_ : ndarray, shape (n, m) or None
-        Leave-one-runner-out residuals ``Y - prediction`` of the chosen model
-        (for prediction bands), NaN in unmeasured cells; None without CV.
+        Cross-validated residuals ``Y - prediction`` of the chosen model (for
+        prediction bands), NaN in unmeasured cells; None without CV.
     coef_within_ : ndarray, shape (q_w * degree_, m)
         On the centred and scaled within-runner inputs.
     coef_runner_ : ndarray, shape (q_b, m)
@@ -176,10 +202,13 @@ class MixedEffectsRegression:
     n_groups_ : int
     """
 
-    def __init__(self, penalties=DEFAULT_PENALTIES, degrees=(1,), cv_min_groups: int = 4):
+    def __init__(self, penalties=DEFAULT_PENALTIES, degrees=(1,), cv_min_groups: int = 4,
+                 max_folds: int = 50, max_rank: int = 400):
         self.penalties = penalties
         self.degrees = degrees
         self.cv_min_groups = cv_min_groups
+        self.max_folds = max_folds
+        self.max_rank = max_rank
 
     def _split(self, X: np.ndarray):
         return X[:, self.within_], X[:, ~self.within_]
@@ -243,33 +272,36 @@ class MixedEffectsRegression:
         self.cv_table_ = np.full(grid, np.nan)
         self.cv_residuals_ = None
         choice = (0, 0, int(np.argmax(penalties)))
-        if self.n_groups_ >= self.cv_min_groups and np.prod(grid) > 0:
-            # Transforms act row by row, so they are applied once to all rows;
-            # held-out rows are always scored untransformed.
-            Ys = [Y if f is None else f(Y) for f in funcs.values()]
-            sse, folds = _cv_errors(Xw, Zb, Y, Ys, mask, codes, degrees, penalties)
+        # Transforms act row by row, so they are applied once to all rows;
+        # held-out rows are always scored untransformed.
+        Ys = [Y if f is None else f(Y) for f in funcs.values()]
+        if self.n_groups_ >= self.cv_min_groups:
+            folds = _fold_of_groups(self.n_groups_, self.max_folds)
+            sse = _cv_errors(Xw, Zb, Y, Ys, mask, codes, folds, degrees, penalties,
+                             self.max_rank)
             self.cv_table_ = sse / mask.sum()
             choice = np.unravel_index(np.argmin(self.cv_table_), grid)
-            self.cv_residuals_ = Y.copy()
-            for tr, te, hats in folds:
-                self.cv_residuals_[te] -= hats[choice[1:]] @ Ys[choice[0]][tr]
+            self.cv_residuals_ = np.full(Y.shape, np.nan)
+            for f in np.unique(folds):
+                held = folds[codes] == f
+                design = _Design(Xw[~held], Zb[~held], np.unique(codes[~held],
+                                                                 return_inverse=True)[1])
+                d = degrees[choice[1]]
+                coef = design.fit(Ys[choice[0]][~held], d, [penalties[choice[2]]])[0]
+                self.cv_residuals_[held] = Y[held] - design.predict(Xw[held], Zb[held], d, coef)
             self.cv_residuals_[~mask] = np.nan
-        name = list(funcs)[choice[0]]
-        self.transform_ = name
+        self.transform_ = list(funcs)[choice[0]]
         self.degree_, self.penalty_ = degrees[choice[1]], penalties[choice[2]]
-        Yfit = Y if funcs[name] is None else funcs[name](Y)
         self._design = _Design(Xw, Zb, codes)
-        Bw, C, Gam = self._design.operators(self.degree_, self.penalty_)
-        self.coef_within_ = Bw @ Yfit
-        self.intercept_ = (C @ Yfit)[0]
-        self.coef_runner_ = Gam @ Yfit
+        self.intercept_, self.coef_within_, self.coef_runner_ = self._design.fit(
+            Ys[choice[0]], self.degree_, [self.penalty_])[0]
         return self
 
     def features(self, X) -> tuple[np.ndarray, np.ndarray]:
         """(within-runner features, standardised runner-level inputs) of ``X`` (m, q)."""
         _check_fitted(self, "coef_within_")
         Xw, Zb = self._split(self._filled(X))
-        return self._design.features(Xw, self.degree_), self._design._z(Zb)
+        return self._design.features(Xw, self.degree_), self._design.z(Zb)
 
     def predict(self, X) -> np.ndarray:
         """Outputs for inputs ``X`` (m, q), shape (m, n_outputs); NaN runner inputs -> mean."""
