@@ -36,6 +36,8 @@ def _mean_squares(x: np.ndarray):
     targets, the one-way error), each of shape ``x.shape[:-2]``.
     """
     n, k = x.shape[-2:]
+    if k == 2:
+        return _mean_squares_two(x[..., 0], x[..., 1])
     grand = x.mean(axis=(-2, -1), keepdims=True)
     row = x.mean(axis=-1, keepdims=True)
     col = x.mean(axis=-2, keepdims=True)
@@ -49,6 +51,53 @@ def _mean_squares(x: np.ndarray):
     ms_e = ss_e / ((n - 1) * (k - 1))
     ms_w = (ss_c + ss_e) / (n * (k - 1))
     return ms_r, ms_c, ms_e, ms_w
+
+
+def _mean_squares_two(a: np.ndarray, b: np.ndarray):
+    """:func:`_mean_squares` for two raters from their sum and difference (two passes).
+
+    With ``d = a - b`` and ``t = a + b`` per target: SSR = sum (t - mean t)^2 / 2,
+    SSC = n mean(d)^2 / 2 and SSE = sum (d - mean d)^2 / 2.
+    """
+    n = a.shape[-1]
+    d = a - b
+    t = a + b
+    d_mean = d.mean(axis=-1, keepdims=True)
+    ss_r = ((t - t.mean(axis=-1, keepdims=True)) ** 2).sum(axis=-1) / 2
+    ss_e = ((d - d_mean) ** 2).sum(axis=-1) / 2
+    ss_c = n * d_mean[..., 0] ** 2 / 2
+    return ss_r / (n - 1), ss_c, ss_e / (n - 1), (ss_c + ss_e) / n
+
+
+def _pair_stats(a: np.ndarray, b: np.ndarray, axis: int = -1) -> dict[str, np.ndarray]:
+    """ICC(1,1), ICC(2,1), ICC(3,1), pooled SD and RMSE of two raters, targets along ``axis``.
+
+    Everything comes from the sum ``t = a + b`` and difference ``d = a - b``
+    (two passes, no stacked copy): SSR = SS(t) / 2, SSE = SS(d) / 2,
+    SSC = n mean(d)^2 / 2; the pooled variance (var a + var b) / 2 is
+    (SS(t) + SS(d)) / (4 (n - 1)) and the mean squared difference
+    (SS(d) + n mean(d)^2) / n.  Equal to :func:`_icc_forms` and
+    :func:`_pooled_sd` on the stacked ratings (tested).
+    """
+    n = a.shape[axis]
+    d = a - b
+    t = a + b
+    d_mean = d.mean(axis=axis, keepdims=True)
+    ss_t = ((t - t.mean(axis=axis, keepdims=True)) ** 2).sum(axis=axis)
+    ss_d = ((d - d_mean) ** 2).sum(axis=axis)
+    d_mean = np.squeeze(d_mean, axis=axis)
+    ms_r = ss_t / 2 / (n - 1)
+    ms_c = n * d_mean**2 / 2
+    ms_e = ss_d / 2 / (n - 1)
+    ms_w = (ms_c + ss_d / 2) / n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return {
+            "ICC1": (ms_r - ms_w) / (ms_r + ms_w),
+            "ICC2": (ms_r - ms_e) / (ms_r + ms_e + 2 * (ms_c - ms_e) / n),
+            "ICC3": (ms_r - ms_e) / (ms_r + ms_e),
+            "sd": np.sqrt((ss_t + ss_d) / (4 * (n - 1))),
+            "rmse": np.sqrt((ss_d + n * d_mean**2) / n),
+        }
 
 
 def _icc_forms(x: np.ndarray) -> dict[str, np.ndarray]:

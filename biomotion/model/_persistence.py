@@ -10,28 +10,31 @@ from __future__ import annotations
 
 import json
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from ..core._errors import DataError
-from ._generator import BioMotionGenerator
+from ._generator import _PARAM_NAMES, BioMotionGenerator
 from ..core._atomic import atomic_write
 from ._parallel import ParallelAnalysisResult
 from ._pca import MotionPCA, _check_fitted
 from ._regression import ScoreRegression
-from ..core._skeleton import VARIABLES
+from ..core._limits import MAX_META_CHARS, MAX_MODEL_BYTES
+from ..core._skeleton import N_VARIABLES, VARIABLES
+from ._model_schema import ANOVA_COLUMNS as _ANOVA_NUM, check_header, \
+    check_meta, check_predictions, check_values, expected_arrays
 
 __all__ = ["save_generator", "load_generator", "FORMAT_VERSION"]
 
-#: Version of the file layout written by :func:`save_generator`.
-FORMAT_VERSION = 1
+#: Version of the file layout written by :func:`save_generator` (2: the statistical choices
+#: pa_null, gender_test, pls_scale, the PCA's column scale and the runner-level gender table).
+FORMAT_VERSION = 2
 _FORMAT = "biomotion-generator"
-_PARAMS = ("n_components", "pa_iterations", "pa_quantile", "max_pls_components",
-           "r2_threshold", "alpha", "random_state", "pa_method", "pls_cv",
-           "select_inputs")
-_ANOVA_NUM = ("component", "df", "sum_sq", "mean_sq", "F", "PR(>F)")
+# Parameters added in format 2, with the value that format-1 models were fitted with.
+_LEGACY_PARAMS = {"pa_null": "identity", "gender_test": "trial", "pls_scale": True}
 
 
 def save_generator(gen: BioMotionGenerator, path) -> None:
@@ -55,7 +58,11 @@ def save_generator(gen: BioMotionGenerator, path) -> None:
         "gender_pvalues": reg.gender_pvalues_,
         "affine_coef": gen.affine_coef_, "affine_intercept": gen.affine_intercept_,
         "duration_coef": gen.duration_coef_, "observed": gen.observed_,
+        "pca_scale": pca.scale_,
     }
+    table = getattr(reg, "gender_table_", pd.DataFrame())
+    for col in table.columns:
+        arrays[f"gender_table_{col}"] = table[col].to_numpy(dtype=float)
     for col in _ANOVA_NUM:
         arrays[f"anova_{col}"] = reg.anova_[col].to_numpy(dtype=float)
     pa = gen.parallel_
@@ -63,19 +70,21 @@ def save_generator(gen: BioMotionGenerator, path) -> None:
         arrays.update(pa_observed=pa.observed, pa_random=pa.random, pa_random_mean=pa.random_mean)
     meta = {
         "format": _FORMAT, "format_version": FORMAT_VERSION,
-        "parameters": {k: getattr(gen, k) for k in _PARAMS},
+        "parameters": {k: getattr(gen, k) for k in _PARAM_NAMES},
         "factors": list(gen.factors_), "notices": list(gen.notices_),
         "input_ranges": {k: list(v) for k, v in gen.input_ranges_.items()},
         "variables": list(VARIABLES), "n_samples": int(gen.n_samples_),
         "n_observations": int(pca.n_observations_), "total_variance": pca.total_variance_,
         "duration_intercept": gen.duration_intercept_, "duration_r2": gen.duration_r2_,
         "regression": {"max_pls_components": reg.max_pls_components,
-                       "r2_threshold": reg.r2_threshold, "alpha": reg.alpha},
+                       "r2_threshold": reg.r2_threshold, "alpha": reg.alpha,
+                       "gender_test": reg.gender_test, "scale": reg.scale},
+        "gender_table_columns": list(table.columns),
         "anova_terms": reg.anova_["term"].tolist(),
         "parallel": None if pa is None else {
             "n_retained": pa.n_retained, "quantile": pa.quantile, "n_iter": pa.n_iter,
             "method": pa.method, "n_observations": pa.n_observations,
-            "n_variables": pa.n_variables, "random_state": pa.random_state},
+            "n_variables": pa.n_variables, "random_state": pa.random_state, "null": pa.null},
     }
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
     bad = [k for k, v in arrays.items() if v.dtype == object]
@@ -93,54 +102,125 @@ def _plain(value):
     raise TypeError(f"cannot store {type(value).__name__} {value!r} in the model metadata")
 
 
+def _member(archive: zipfile.ZipFile, name: str, src: str) -> zipfile.ZipInfo:
+    try:
+        return archive.getinfo(f"{name}.npy")
+    except KeyError:
+        raise DataError(f"incomplete model file (missing entry {name!r}); refit and save it "
+                        "again", src) from None
+
+
+def _header(archive: zipfile.ZipFile, info: zipfile.ZipInfo, src: str):
+    """(shape, dtype) of one .npy member, from its header alone."""
+    try:
+        with archive.open(info) as fh:
+            version = np.lib.format.read_magic(fh)
+            if version == (1, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
+            elif version == (2, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
+            else:
+                raise ValueError(f"npy format version {version}")
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, NotImplementedError,
+            RuntimeError, zlib.error) as exc:
+        raise DataError(f"entry {info.filename[:-4]!r} has no readable array header "
+                        f"({_why(exc)}); the file is damaged or not a biomotion model",
+                        src) from None
+    return shape, dtype
+
+
+def _read(archive: zipfile.ZipFile, info: zipfile.ZipInfo, src: str) -> np.ndarray:
+    try:
+        with archive.open(info) as fh:
+            return np.lib.format.read_array(fh, allow_pickle=False)
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, NotImplementedError,
+            RuntimeError, zlib.error) as exc:
+        raise DataError(f"entry {info.filename[:-4]!r} is damaged ({_why(exc)}); refit and "
+                        "save the model again", src) from None
+
+
+def _why(exc: BaseException) -> str:
+    # numpy's own advice for object arrays (to load them with pickle) is never passed on
+    text = str(exc)
+    return type(exc).__name__ if "pickle" in text.lower() else f"{type(exc).__name__}: {text}"
+
+
 def load_generator(path) -> BioMotionGenerator:
     """Read a generator written by :func:`save_generator`.
+
+    Nothing is read before it is checked (docs/security.md): the file must be
+    a zip archive; the JSON metadata must match the schema (types, finite
+    ranges, known factors, a known format version); every expected array's
+    dtype and shape, taken from its npz header, must fit the metadata and the
+    size bounds before its data are read; members the format does not use are
+    never read.  The stride durations the model predicts over its training
+    range must be plausible (0.2-3 s).
 
     Raises
     ------
     DataError
         Missing, damaged or truncated file, a file that is not a biomotion
-        model, or one written by a newer format version.
+        model, one written by a newer format version, or one that fails any
+        of the checks above (naming the entry and the value).
     """
     path = Path(path)
     src = str(path)
     if not path.is_file():
         raise DataError(f"file not found (resolved: {path.resolve()}); expected a model "
                         "written by save_generator / 'biomotion fit'", src)
+    if not zipfile.is_zipfile(path):
+        raise DataError("not a model file: not a complete zip archive (the file is damaged, "
+                        "truncated or not a .npz model); expected the .npz written by "
+                        "save_generator / 'biomotion fit'", src)
     try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError, KeyError) as exc:
-        raise DataError(f"not a readable model file ({type(exc).__name__}: {exc}); the file "
-                        "is damaged, truncated or not a .npz model: refit and save it again",
-                        src) from None
-    if "meta" not in arrays:
-        raise DataError("no 'meta' entry: this .npz is not a biomotion model", src)
+        with zipfile.ZipFile(path) as archive:
+            meta = _read_meta(archive, src)
+            expected = expected_arrays(meta)
+            infos = {name: _member(archive, name, src) for name in expected}
+            dims = {"N": meta["n_samples"], "P": meta["n_samples"] * N_VARIABLES}
+            total = 0
+            for name, spec in expected.items():
+                shape, dtype = _header(archive, infos[name], src)
+                total += check_header(name, shape, dtype, spec, dims, src)
+                if total > MAX_MODEL_BYTES:
+                    raise DataError(f"the arrays declare over {MAX_MODEL_BYTES} bytes "
+                                    f"(at {name!r}, shape {shape}); bound in docs/security.md",
+                                    src)
+            arrays = {name: _read(archive, infos[name], src) for name in expected}
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError) as exc:
+        raise DataError(f"not a readable model file ({_why(exc)}); the file is damaged, "
+                        "truncated or not a .npz model: refit and save it again", src) from None
+    check_values(arrays, meta, src)
     try:
-        meta = json.loads(str(arrays["meta"]))
+        gen = _rebuild(arrays, meta)
+    except (KeyError, ValueError, TypeError, IndexError) as exc:
+        raise DataError(f"inconsistent model file ({type(exc).__name__}: {exc}); refit and "
+                        "save it again", src) from None
+    check_predictions(gen, src)
+    return gen
+
+
+def _read_meta(archive: zipfile.ZipFile, src: str) -> dict:
+    try:
+        info = archive.getinfo("meta.npy")
+    except KeyError:
+        raise DataError("no 'meta' entry: this .npz is not a biomotion model", src) from None
+    shape, dtype = _header(archive, info, src)
+    if shape != () or dtype.kind != "U" or dtype.itemsize // 4 > MAX_META_CHARS:
+        raise DataError(f"entry 'meta' has shape {shape} and dtype {dtype}; expected one JSON "
+                        f"string of at most {MAX_META_CHARS} characters", src)
+    try:
+        meta = json.loads(str(_read(archive, info, src)))
     except ValueError as exc:
         raise DataError(f"damaged metadata ({exc}); refit and save the model again", src) \
             from None
-    if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
-        raise DataError(f"format {meta.get('format') if isinstance(meta, dict) else None!r}; "
-                        f"expected {_FORMAT!r}: not a biomotion model", src)
-    version = meta.get("format_version")
-    if not isinstance(version, int) or version > FORMAT_VERSION:
-        raise DataError(f"format_version {version!r} is newer than this biomotion reads "
-                        f"({FORMAT_VERSION}); upgrade biomotion", src)
-    if meta.get("variables") != list(VARIABLES):
-        raise DataError("the model's variable list differs from biomotion.VARIABLES; it was "
-                        "written for another skeleton", src)
-    try:
-        return _rebuild(arrays, meta)
-    except (KeyError, ValueError, TypeError) as exc:
-        raise DataError(f"incomplete model file (missing or bad entry {exc}); refit and save "
-                        "it again", src) from None
+    return check_meta(meta, src, _FORMAT, FORMAT_VERSION)
 
 
 def _rebuild(arrays: dict, meta: dict) -> BioMotionGenerator:
-    gen = BioMotionGenerator(**meta["parameters"])
-    pca = MotionPCA(n_components=int(arrays["V"].shape[0]))
+    params = {**_LEGACY_PARAMS, **meta["parameters"]}
+    gen = BioMotionGenerator(**params)
+    pca = MotionPCA(n_components=int(arrays["V"].shape[0]), scale=gen.pa_method == "correlation")
     pca.mean_ = arrays["w0"]
     pca.components_ = arrays["V"]
     pca.singular_values_ = arrays["singular_values"]
@@ -150,7 +230,9 @@ def _rebuild(arrays: dict, meta: dict) -> BioMotionGenerator:
     pca.n_samples_ = int(meta["n_samples"])
     pca.n_observations_ = int(meta["n_observations"])
     pca.n_components_ = int(arrays["V"].shape[0])
-    reg = ScoreRegression(**meta["regression"])
+    pca.scale_ = arrays.get("pca_scale", np.ones_like(pca.mean_))  # format 1: unscaled
+    reg = ScoreRegression(**{"gender_test": params["gender_test"],
+                             "scale": params["pls_scale"], **meta["regression"]})
     for name in ("B", "x_mean", "intercept", "a", "b", "r2_curves"):
         setattr(reg, f"{name}_", arrays[name])
     reg.n_pls_components_ = arrays["n_pls_components"].astype(int)
@@ -159,6 +241,16 @@ def _rebuild(arrays: dict, meta: dict) -> BioMotionGenerator:
     anova.insert(1, "term", meta["anova_terms"])
     anova["component"] = anova["component"].astype(int)
     reg.anova_ = anova
+    columns = meta.get("gender_table_columns")
+    if columns is None:  # written before the runner-level test: Table 2's p-values only
+        columns = ["component", "p_trial"] if len(anova) else []
+        arrays["gender_table_component"] = anova.loc[anova.term == "gender", "component"]
+        arrays["gender_table_p_trial"] = anova.loc[anova.term == "gender", "PR(>F)"]
+    reg.gender_table_ = pd.DataFrame({c: np.asarray(arrays[f"gender_table_{c}"], dtype=float)
+                                      for c in columns})
+    for col in ("component", "df_trial", "n_runners", "df_runner"):  # counts stored as floats
+        if col in reg.gender_table_:
+            reg.gender_table_[col] = reg.gender_table_[col].astype(int)
     gen.pca_, gen.regression_ = pca, reg
     gen.explained_variance_ratio_ = arrays["explained_variance_ratio"]
     gen.factors_ = list(meta["factors"])
