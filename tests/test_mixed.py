@@ -137,3 +137,13 @@ def test_errors(rng):
         MixedEffectsRegression().fit(Xbad, Y, runner)
     with pytest.raises(ValueError, match="mask"):
         MixedEffectsRegression().fit(X, Y, runner, mask=np.ones((2, 2), bool))
+
+
+def test_polynomial_form_reproduces_the_predictions(rng):
+    X, Y, runner = _cohort(rng, noise=0.5)
+    X = np.column_stack([X, rng.normal(size=len(X))])  # a second within-runner input
+    model = MixedEffectsRegression(penalties=(1.0,), degrees=(2,)).fit(X, Y, runner)
+    c, L, Q = model.polynomial()
+    new = np.column_stack([rng.normal(1.75, 0.1, 6), rng.uniform(2, 5, 6), rng.normal(size=6)])
+    assert_allclose(c + new @ L + new**2 @ Q, model.predict(new), rtol=1e-9, atol=1e-9)
+    assert (Q[0] == 0).all()  # height is runner-level: linear only

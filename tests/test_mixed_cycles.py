@@ -99,3 +99,20 @@ def test_errors(rng):
     short = Observations(obs.W[:, :10], obs.meta, obs.observed)
     with pytest.raises(ValueError, match="one common N"):
         pool_cohorts({"a": obs, "b": short})
+
+
+def test_affine_form_and_input_override(rng):
+    full = np.ones(len(VARIABLES), bool)
+    a = _cohort(rng, 8, (2.0, 3.0, 4.0, 5.0), full, prefix="A")
+    b = _cohort(rng, 12, (2.5,), LEG, level=5.0, prefix="B")
+    model = MixedCycleModel().fit(pool_cohorts({"a": a, "b": b}))
+    X = inputs_from_meta(b.meta.iloc[:3])
+    for cohort in ("a", "b"):
+        c, A, Q = model.affine(cohort)
+        assert_allclose((c + X @ A + X**2 @ Q).reshape(3, N, -1), model.predict(X, cohort),
+                        atol=1e-9)
+    # inputs given explicitly: the same fit as from the meta
+    same = MixedCycleModel().fit(a, inputs=inputs_from_meta(a.meta))
+    assert_allclose(same.predict(a.meta), MixedCycleModel().fit(a).predict(a.meta))
+    with pytest.raises(ValueError, match="inputs of shape"):
+        MixedCycleModel().fit(a, inputs=np.zeros((2, 5)))

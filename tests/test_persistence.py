@@ -161,11 +161,12 @@ def test_model_written_before_the_statistical_choices_loads_as_fitted(gen, tmp_p
     save_generator(gen, path)
     with np.load(path, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files
-                  if k != "pca_scale" and not k.startswith("gender_table_")}
+                  if k not in ("pca_scale", "quadratic_coef") and not k.startswith("gender_table_")}
     meta = json.loads(str(arrays["meta"]))
     meta["format_version"] = 1
-    for key in ("pa_null", "gender_test", "pls_scale"):
+    for key in ("pa_null", "gender_test", "pls_scale", "regression", "band_level"):
         del meta["parameters"][key]
+    del meta["mixed"]
     del meta["gender_table_columns"]
     for key in ("gender_test", "scale"):
         del meta["regression"][key]

@@ -28,7 +28,7 @@ from ._regression import GENDER_TESTS, ScoreRegression, gender_tests
 from ..core._skeleton import N_VARIABLES, VARIABLES, Skeleton
 
 __all__ = ["BioMotionGenerator", "Cycle", "ExtrapolationWarning", "FACTORS",
-           "CONTINUOUS_INPUTS", "INPUT_LIMITS"]
+           "CONTINUOUS_INPUTS", "INPUT_LIMITS", "REGRESSIONS"]
 
 #: Continuous inputs X of eq. (4), in the column order of the affine map.
 CONTINUOUS_INPUTS: tuple[str, ...] = ("age", "height_m", "weight_kg", "speed_m_s")
@@ -62,7 +62,9 @@ def _checked(name: str, value) -> float:
 
 _PARAM_NAMES = ("n_components", "pa_iterations", "pa_quantile", "max_pls_components",
                 "r2_threshold", "alpha", "random_state", "pa_method", "pls_cv", "select_inputs",
-                "pa_null", "gender_test", "pls_scale")
+                "pa_null", "gender_test", "pls_scale", "regression", "band_level")
+#: Step 5 choices: the paper's PLS per PC with the gender model, or the mixed model.
+REGRESSIONS = ("pls", "mixed")
 
 _SEX_CODES = {"M": 0.0, "MALE": 0.0, "F": 1.0, "FEMALE": 1.0, 0: 0.0, 1: 1.0}
 
@@ -100,25 +102,56 @@ class Cycle:
         age, sex, height_m, weight_kg, bmi, speed_m_s.
     observed : ndarray of bool, shape (72,)
         Variables the training cohort measured (others hold the rest pose).
+    band : ndarray, shape (N, 72), or None
+        Half-width of the prediction band: a new runner with these inputs has
+        about ``band_level`` of their measured samples within ``values +- band``
+        (estimated from leave-one-runner-out residuals; docs/validation.md).
+        None when the model has no band (the ``pls`` regression).
+    band_level : float or None
+        The band's intended coverage (e.g. 0.9).
     """
 
     values: np.ndarray
     stride_duration_s: float
     inputs: dict
     observed: np.ndarray
+    band: np.ndarray | None = None
+    band_level: float | None = None
 
     @property
     def n_samples(self) -> int:
         return self.values.shape[0]
 
+    @property
+    def lower(self) -> np.ndarray | None:
+        """Lower edge of the prediction band, shape (N, 72) (None without a band)."""
+        return None if self.band is None else self.values - self.band
+
+    @property
+    def upper(self) -> np.ndarray | None:
+        """Upper edge of the prediction band, shape (N, 72) (None without a band)."""
+        return None if self.band is None else self.values + self.band
+
     def to_frame(self) -> pd.DataFrame:
-        """N rows: ``phase`` then the 72 named variables."""
+        """N rows: ``phase``, the 72 named variables, then the band.
+
+        With a band, each observed variable ``v`` adds ``v_lower`` and
+        ``v_upper`` (the band's edges at ``band_level``, e.g. the 5th and 95th
+        percentiles of a 90 % band) after the 72 variables.
+        """
         df = pd.DataFrame(self.values, columns=list(VARIABLES))
         df.insert(0, "phase", np.arange(self.n_samples) / self.n_samples)
+        if self.band is not None:
+            cols = np.flatnonzero(self.observed)
+            names = np.asarray(VARIABLES)[cols]
+            edges = {f"{v}_{side}": edge[:, j] for side, edge in
+                     (("lower", self.lower), ("upper", self.upper)) for v, j in zip(names, cols)}
+            order = [f"{v}_{side}" for v in names for side in ("lower", "upper")]
+            df = pd.concat([df, pd.DataFrame({k: edges[k] for k in order})], axis=1)
         return df
 
     def to_csv(self, path) -> None:
-        """Write :meth:`to_frame` atomically."""
+        """Write :meth:`to_frame` atomically (with the band's columns when there is one)."""
         write_csv(self.to_frame(), path)
 
     def to_motion(self, n_cycles: int = 4, fps: float = 120.0,
@@ -209,16 +242,36 @@ class BioMotionGenerator:
         Standardise the inputs inside PLS (scikit-learn's default, and the
         ``paper`` preset's) or only centre them (R's ``pls::plsr`` default;
         the paper does not say which).
+    regression : {"pls", "mixed"}
+        Step 5: the paper's PLS per PC score with the gender model, or, beyond
+        the paper, the mixed model (:class:`MixedCycleModel`: speed effects
+        within runners, runner-level inputs shrunk, bilateral symmetry and
+        the speed effect's degree chosen by leave-one-runner-out CV, a
+        prediction band).  The PCA and parallel analysis of step 4 are fitted
+        either way (``pca_``, ``parallel_``); the mixed model predicts from
+        every component, since truncating did not help under
+        leave-one-runner-out (docs/validation.md).  The ``mixed`` preset.
+    band_level : float
+        Coverage of the mixed model's prediction band (``band_``, ``Cycle.band``).
 
     Presets: :meth:`from_preset` (``"paper"`` is the paper's method exactly;
-    see :data:`biomotion.PRESETS`).
+    ``"mixed"`` the best under leave-one-runner-out; see :data:`biomotion.PRESETS`).
 
     Attributes
     ----------
     pca_ : MotionPCA
         Truncated to the retained components (``w0 = pca_.mean_``, ``V = pca_.components_``).
-    regression_ : ScoreRegression
-        ``B``, ``a``, ``b`` per retained PC.
+    regression_ : ScoreRegression or MixedCycleModel
+        ``B``, ``a``, ``b`` per retained PC (``pls``), or the mixed model.
+    band_ : PredictionBand or None
+        The mixed model's band (in the reference cohort's frame); None for ``pls``.
+    mixed_choice_ : list of dict
+        ``regression="mixed"``: what its cross-validation chose, per block of
+        variables measured by the same cohorts (one block for one cohort):
+        cohorts, n_variables, degree, symmetric, penalty (None: the runner
+        inputs dropped), n_runners, cv.
+    cohorts_ : tuple of str
+        Cohorts fitted (one ``""`` unless pooled with :func:`pool_cohorts`).
     parallel_ : ParallelAnalysisResult or None
     explained_variance_ratio_ : ndarray, shape (n_obs - 1,)
         Of all PCs (the observed curve of Fig. 2; of the standardised W when
@@ -233,6 +286,9 @@ class BioMotionGenerator:
         A: rows for age, height_m, weight_kg, speed_m_s, gender (zero when dropped).
     affine_intercept_ : ndarray, shape (N * 72,)
         c.
+    quadratic_coef_ : ndarray, shape (5, N * 72)
+        Q: ``cycle = c + x @ A + (x ** 2) @ Q`` (zero for ``pls``; the mixed
+        model's speed effect may be quadratic).
     duration_coef_ : ndarray, shape (5,), duration_intercept_ : float
         ``log(stride_duration_s) = duration_intercept_ + design @ duration_coef_`` (OLS).
     duration_r2_ : float
@@ -246,7 +302,8 @@ class BioMotionGenerator:
                  r2_threshold: float = 0.01, alpha: float = 0.05, random_state: int = 0,
                  pa_method: str = "covariance", pls_cv: str = "loo",
                  select_inputs: bool = False, pa_null: str = "identity",
-                 gender_test: str = "runner", pls_scale: bool = True):
+                 gender_test: str = "runner", pls_scale: bool = True,
+                 regression: str = "pls", band_level: float = 0.9):
         self.n_components = n_components
         self.pa_iterations = pa_iterations
         self.pa_quantile = pa_quantile
@@ -260,6 +317,8 @@ class BioMotionGenerator:
         self.pa_null = pa_null
         self.gender_test = gender_test
         self.pls_scale = pls_scale
+        self.regression = regression
+        self.band_level = band_level
 
     @classmethod
     def from_preset(cls, name: str, **overrides) -> "BioMotionGenerator":
@@ -292,6 +351,12 @@ class BioMotionGenerator:
         if self.gender_test not in GENDER_TESTS:
             raise ValueError(f"gender_test={self.gender_test!r}; expected one of "
                              f"{GENDER_TESTS}")
+        if self.regression not in REGRESSIONS:
+            raise ValueError(f"regression={self.regression!r}; expected 'pls' (the paper) or "
+                             "'mixed' (beyond the paper)")
+        if not (isinstance(self.band_level, (int, float)) and 0 < self.band_level < 1):
+            raise ValueError(f"band_level={self.band_level!r}; expected a coverage in (0, 1), "
+                             "e.g. 0.9")
 
     # ------------------------------------------------------------------ fit
     def fit(self, obs: Observations, pa_reference: ParallelAnalysisResult | None = None,
@@ -300,9 +365,12 @@ class BioMotionGenerator:
 
         Parameters
         ----------
-        obs : Observations
+        obs : Observations or PooledCohorts
             W (n, N, 72) and meta (age, sex, height_m, weight_kg, speed_m_s,
-            stride_duration_s).
+            stride_duration_s).  Several cohorts pooled by
+            :func:`biomotion.pool_cohorts` need ``regression="mixed"``; the
+            PCA (``pca_``) is then the first (reference) cohort's and the
+            cycles are in its frame (``cycle(..., cohort=...)`` for another's).
         pa_reference : ParallelAnalysisResult, optional
             Reuse its random curves (see :func:`parallel_analysis`), e.g. across
             leave-one-out refits.
@@ -314,10 +382,20 @@ class BioMotionGenerator:
         -------
         self
         """
+        from ._pooling import PooledCohorts
+
         self._check_params()
+        pooled = None
+        if isinstance(obs, PooledCohorts):
+            if self.regression != "mixed":
+                raise ValueError("pooled cohorts need regression='mixed' (the 'mixed' preset): "
+                                 "the paper's PLS has no way to honour each cohort's variables")
+            pooled, obs = obs, _reference_cohort(obs)
+            _gram = None
         if not isinstance(obs, Observations):
             raise TypeError(f"obs is a {type(obs).__name__}; expected biomotion.Observations")
-        design, notices, kept = self._design_from_meta(obs.meta)
+        design, notices, kept = self._design_from_meta(
+            obs.meta if pooled is None else pooled.meta)
         for msg in notices:
             warnings.warn(msg, UserWarning, stacklevel=2)
         n = len(obs)
@@ -356,6 +434,18 @@ class BioMotionGenerator:
             warnings.warn(notices[-1], UserWarning, stacklevel=2)
         self.explained_variance_ratio_ = ratios
         self.pca_ = MotionPCA(n_components=k, scale=pca.scale)._finish(full, k)
+        self.factors_ = kept
+        self.notices_ = notices
+        self.observed_ = obs.observed.copy()
+        self.n_samples_ = obs.n_samples
+        self.band_ = None
+        self.bands_ = {}
+        self.cohorts_ = ("",) if pooled is None else pooled.names
+        self.cohort_offsets_ = np.zeros((len(self.cohorts_), N_VARIABLES))
+        if self.regression == "mixed":
+            self._fit_mixed(obs if pooled is None else pooled, design)
+            self._fit_duration(obs.meta if pooled is None else pooled.meta, design, kept)
+            return self
         scores = (self.pca_._scores if hasattr(self.pca_, "_scores")
                   else self.pca_.transform(obs.W))  # alpha, (n, k)
         cont = [j for j, f in enumerate(CONTINUOUS_INPUTS) if f in kept]
@@ -367,13 +457,35 @@ class BioMotionGenerator:
             select_inputs=self.select_inputs, gender_test=self.gender_test,
             scale=self.pls_scale,
         ).fit(design[:, cont], gender, scores, groups)
-        self.factors_ = kept
-        self.notices_ = notices
-        self.observed_ = obs.observed.copy()
-        self.n_samples_ = obs.n_samples
         self._fit_duration(obs.meta, design, kept)
         self._build_affine()
         return self
+
+    def _fit_mixed(self, obs, design: np.ndarray) -> None:
+        """Step 5 by the mixed model; the affine (and square) map from its fit."""
+        from ._mixed_cycles import MixedCycleModel
+
+        inputs = design * np.array([f in self.factors_ for f in FACTORS], dtype=float)
+        model = MixedCycleModel(band_level=self.band_level).fit(obs, inputs=inputs)
+        self.regression_ = model
+        self.bands_ = dict(model.bands_)
+        self.band_ = model.band()
+        self.cohort_offsets_ = model.offsets_.copy()
+        self.observed_ = model.observed_.any(axis=0)
+        self.mixed_choice_ = []
+        for variables, reg in model.blocks_:
+            cohorts = [name for c, name in enumerate(self.cohorts_)
+                       if model.observed_[c][variables].all()]
+            self.mixed_choice_.append({
+                "cohorts": cohorts, "n_variables": int(variables.sum()),
+                "degree": int(reg.degree_), "symmetric": reg.transform_ == "symmetric",
+                "penalty": float(reg.penalty_) if np.isfinite(reg.penalty_) else None,
+                "n_runners": int(reg.n_groups_),
+                "cv": ("leave-one-runner-out" if reg.n_groups_ <= reg.max_folds
+                       else f"{reg.max_folds}-fold grouped")})
+        c, A, Q = model.affine()
+        self._set_affine(A, c, Q)
+
 
     def _design_from_meta(self, meta: pd.DataFrame):
         """Inputs (n, 5), notices, kept factors; missing/invalid values -> CohortError."""
@@ -490,12 +602,16 @@ class BioMotionGenerator:
         V = pca.loadings_  # V in the data's units (eq. 2), standardised PCA or not
         self._set_affine(Bfull.T @ V, pca.mean_.ravel() + const @ V)
 
-    def _set_affine(self, coef: np.ndarray, intercept: np.ndarray) -> None:
+    def _set_affine(self, coef: np.ndarray, intercept: np.ndarray,
+                    quadratic: np.ndarray | None = None) -> None:
         self.affine_coef_ = coef
         self.affine_intercept_ = intercept
-        # [design, 1] @ [A; c] writes each output value once (the batch is
-        # memory-bound: 10,000 cycles are 288 MB).
-        self._affine_aug = np.vstack([coef, intercept])
+        self.quadratic_coef_ = np.zeros_like(coef) if quadratic is None else quadratic
+        # inputs with a square term (the mixed model's speed, at degree 2)
+        self._squared = np.flatnonzero(np.abs(self.quadratic_coef_).max(axis=1) > 0)
+        # [design, design[squared]**2, 1] @ [A; Q; c] writes each output value
+        # once (the batch is memory-bound: 10,000 cycles are 288 MB).
+        self._affine_aug = np.vstack([coef, self.quadratic_coef_[self._squared], intercept])
         self._kept_mask = np.array([f in self.factors_ for f in FACTORS], dtype=float)
 
     # ------------------------------------------------------------ predict
@@ -585,7 +701,7 @@ class BioMotionGenerator:
                           "the model extrapolates", ExtrapolationWarning, stacklevel=stacklevel)
 
     def synthesize(self, design: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Cycles from a checked design by the affine map ``c + d @ A`` (no input checks).
+        """Cycles from a checked design by ``c + d @ A + d**2 @ Q`` (no input checks).
 
         Parameters
         ----------
@@ -601,22 +717,51 @@ class BioMotionGenerator:
         """
         design = np.asarray(design, dtype=float).reshape(-1, 5)
         m = len(design)
+        sq = self._squared
         if m == 1 and out is None:
-            return (design[0] @ self.affine_coef_ + self.affine_intercept_).reshape(
-                1, self.n_samples_, N_VARIABLES)
-        aug = np.empty((m, 6))
+            flat = design[0] @ self.affine_coef_ + self.affine_intercept_
+            if sq.size:
+                flat = flat + design[0, sq] ** 2 @ self.quadratic_coef_[sq]
+            return flat.reshape(1, self.n_samples_, N_VARIABLES)
+        aug = np.empty((m, 6 + sq.size))
         aug[:, :5] = design
-        aug[:, 5] = 1.0
+        aug[:, 5:5 + sq.size] = design[:, sq] ** 2
+        aug[:, -1] = 1.0
         flat = np.matmul(aug, self._affine_aug, out=out)
         return flat.reshape(m, self.n_samples_, N_VARIABLES)
 
-    def predict(self, inputs) -> np.ndarray:
-        """Cycles for the inputs (see :meth:`design`), shape (m, N, 72)."""
-        return self.synthesize(self.design(inputs))
+    def predict(self, inputs, cohort: str | None = None) -> np.ndarray:
+        """Cycles for the inputs (see :meth:`design`), shape (m, N, 72).
+
+        ``cohort``: the frame (levels) of one of the pooled cohorts
+        (``cohorts_``); default the first (reference) one.
+        """
+        cycles = self.synthesize(self.design(inputs))
+        return cycles + self._offset(cohort) if cohort is not None else cycles
+
+    def _offset(self, cohort: str | None) -> np.ndarray:
+        """The level of ``cohort`` minus the reference cohort's, shape (72,)."""
+        if cohort is None or cohort == self.cohorts_[0]:
+            return np.zeros(N_VARIABLES)
+        if cohort not in self.cohorts_:
+            raise ValueError(f"cohort={cohort!r}; expected one of the fitted cohorts "
+                             f"{list(self.cohorts_)}")
+        return self.cohort_offsets_[self.cohorts_.index(cohort)]
+
+    def band(self, cohort: str | None = None):
+        """The prediction band (:class:`PredictionBand`) in ``cohort``'s frame, or None."""
+        _check_fitted(self, "affine_coef_")
+        if cohort is None or self.regression != "mixed":
+            return self.band_
+        self._offset(cohort)  # checks the name
+        return self.bands_.get(cohort)
 
     def predict_scores(self, inputs) -> np.ndarray:
-        """PC scores alpha_hat by eq. (6), shape (m, c)."""
+        """PC scores alpha_hat, shape (m, c): eq. (6) for ``pls``; the projection of the
+        predicted cycles on the retained PCs for ``mixed``."""
         X = self.design(inputs)
+        if self.regression == "mixed":
+            return self.pca_.transform(self.synthesize(X))
         cont = [j for j, f in enumerate(CONTINUOUS_INPUTS) if f in self.factors_]
         return self.regression_.predict(X[:, cont], X[:, 4])
 
@@ -629,8 +774,12 @@ class BioMotionGenerator:
         X = self.design(inputs)
         return self.synthesize(X), np.exp(self.duration_intercept_ + X @ self.duration_coef_)
 
-    def cycle(self, age, sex, height_m, speed_m_s, weight_kg=None, bmi=None) -> Cycle:
-        """One synthesised cycle (with its predicted stride duration)."""
+    def cycle(self, age, sex, height_m, speed_m_s, weight_kg=None, bmi=None,
+              cohort: str | None = None) -> Cycle:
+        """One synthesised cycle, with its predicted stride duration and (``mixed``) its band.
+
+        ``cohort``: a pooled cohort's frame (see :meth:`predict`).
+        """
         # Scalar checks in plain Python: a cycle costs microseconds, not the
         # array machinery of design().
         _check_fitted(self, "affine_coef_")
@@ -664,13 +813,20 @@ class BioMotionGenerator:
             if r is not None and val is not None and not r[0] <= val <= r[1]:
                 self._warn_range(name, np.array([val]), stacklevel=3)
         x = np.array([a or 0.0, h, w, v, g]) * self._kept_mask
-        values = (x @ self.affine_coef_ + self.affine_intercept_).reshape(
-            self.n_samples_, N_VARIABLES)
+        flat = x @ self.affine_coef_ + self.affine_intercept_
+        if self._squared.size:
+            flat = flat + x[self._squared] ** 2 @ self.quadratic_coef_[self._squared]
+        values = flat.reshape(self.n_samples_, N_VARIABLES)
+        if cohort is not None:
+            values = values + self._offset(cohort)
         duration = math.exp(self.duration_intercept_ + float(x @ self.duration_coef_))
         inputs = {"age": a, "sex": "F" if g else "M", "height_m": h, "weight_kg": w,
                   "bmi": b, "speed_m_s": v}
+        band = self.band(cohort)
         return Cycle(values=values, stride_duration_s=duration, inputs=inputs,
-                     observed=self.observed_.copy())
+                     observed=self.observed_.copy(),
+                     band=None if band is None else band.half_width.copy(),
+                     band_level=None if band is None else band.level)
 
     # ------------------------------------------------------------ report
     def gender_table(self, mixed: bool = False) -> pd.DataFrame:
@@ -691,7 +847,7 @@ class BioMotionGenerator:
         """
         _check_fitted(self, "affine_coef_")
         reg = self.regression_
-        table = getattr(reg, "gender_table_", pd.DataFrame())
+        table = getattr(reg, "gender_table_", pd.DataFrame())  # none for regression="mixed"
         if mixed and "p_mixed" not in table and not table.empty:
             data = reg.__dict__.get("_gender_data")
             if data is None:
@@ -713,14 +869,31 @@ class BioMotionGenerator:
     def summary(self) -> str:
         """Retained PCs, explained variance, PLS components per PC, gender PCs, notices."""
         _check_fitted(self, "affine_coef_")
-        reg = self.regression_
         k = self.n_components_
         how = (f"parallel analysis, {self.parallel_.n_iter} iterations, quantile "
                f"{self.parallel_.quantile:g}, {self.parallel_.method}"
                if self.parallel_ is not None else "fixed")
-        gender_pcs = [f"PC{j + 1}" for j in np.flatnonzero(reg.b_ != 0)]
         if self.parallel_ is not None:
             how += f", null: {self.parallel_.null}"
+        lines = [
+            "BioMotionGenerator",
+            f"  observations: {self.pca_.n_observations_}, samples per stride: "
+            f"{self.n_samples_}, observed variables: {int(self.observed_.sum())}/72",
+            f"  factors: {', '.join(self.factors_) or 'none'}",
+            f"  retained PCs: {k} ({how}), explaining "
+            f"{100 * self.pca_.explained_variance_ratio_.sum():.2f} % of the variance"
+            + (" of the standardised W" if self.pa_method == "correlation" else ""),
+        ]
+        lines += self._mixed_summary() if self.regression == "mixed" else self._pls_summary()
+        lines.append(f"  stride duration: OLS of log(stride_duration_s) on the factors, "
+                     f"R^2 = {self.duration_r2_:.3f} (in sample; validate() scores it on "
+                     "held-out trials)")
+        lines += [f"  notice: {m}" for m in self.notices_]
+        return "\n".join(lines)
+
+    def _pls_summary(self) -> list[str]:
+        reg = self.regression_
+        gender_pcs = [f"PC{j + 1}" for j in np.flatnonzero(reg.b_ != 0)]
         table = getattr(reg, "gender_table_", pd.DataFrame())
 
         def significant(column):
@@ -733,13 +906,8 @@ class BioMotionGenerator:
                      "runner": "runner-level test (residuals averaged per runner)",
                      "mixed": "MixedLM with a runner random intercept"}
         lines = [
-            "BioMotionGenerator",
-            f"  observations: {self.pca_.n_observations_}, samples per stride: "
-            f"{self.n_samples_}, observed variables: {int(self.observed_.sum())}/72",
-            f"  factors: {', '.join(self.factors_) or 'none'}",
-            f"  retained PCs: {k} ({how}), explaining "
-            f"{100 * self.pca_.explained_variance_ratio_.sum():.2f} % of the variance"
-            + (" of the standardised W" if self.pa_method == "correlation" else ""),
+            "  step 5: PLS per PC with the gender model (regression='pls'; the paper's method "
+            "is the 'paper' preset)",
             "  PLS components per PC: " + (", ".join(
                 f"PC{j + 1}={c}" for j, c in enumerate(reg.n_pls_components_)) or "-")
             + ("" if self.pls_scale else " (inputs centred, not scaled)"),
@@ -756,8 +924,41 @@ class BioMotionGenerator:
                              f"{significant('p_mixed')}")
             lines.append(f"  gender terms (eq. 5) on: {', '.join(gender_pcs) or 'none'} "
                          f"(decided by the {test_name[self.gender_test]})")
-        lines.append(f"  stride duration: OLS of log(stride_duration_s) on the factors, "
-                     f"R^2 = {self.duration_r2_:.3f} (in sample; validate() scores it on "
-                     "held-out trials)")
-        lines += [f"  notice: {m}" for m in self.notices_]
-        return "\n".join(lines)
+        return lines
+
+    def _mixed_summary(self) -> list[str]:
+        lines = [
+            "  step 5: mixed model (regression='mixed', the 'mixed' preset; the paper's method "
+            "is the 'paper' preset): speed effects within runners, runner-level inputs "
+            "shrunk, every PC",
+        ]
+        if len(self.cohorts_) > 1:
+            lines.append(f"  pooled cohorts: {', '.join(self.cohorts_)} (frame and PCA: "
+                         f"{self.cohorts_[0]}); each variable fitted on the cohorts that "
+                         "measured it")
+        for m in self.mixed_choice_:
+            penalty = m["penalty"]
+            choice = (f"speed effect of degree {m['degree']}, "
+                      + ("bilateral symmetry" if m["symmetric"] else "no symmetry") + ", "
+                      + ("runner-level inputs dropped" if penalty is None
+                         else f"runner-level inputs shrunk (ridge penalty {penalty:g})"))
+            where = (f"{m['n_variables']} variables of {' + '.join(m['cohorts'])}: "
+                     if len(self.cohorts_) > 1 else "")
+            lines.append(f"  {where}chosen by {m['cv']} CV on this cohort "
+                         f"({m['n_runners']} runners): {choice}")
+        if self.band_ is not None:
+            lines.append(f"  prediction band: {100 * self.band_.level:g} % per sample, from "
+                         f"{self.band_.n_residuals} held-out strides of {self.band_.n_runners} "
+                         "runners")
+        else:
+            lines.append("  prediction band: none (too few runners to cross-validate)")
+        return lines
+
+
+def _reference_cohort(pooled) -> Observations:
+    """The first cohort of a :class:`PooledCohorts` as Observations (unmeasured cells 0)."""
+    rows = pooled.cohort == 0
+    observed = pooled.cohort_mask(pooled.names[0])
+    meta = pooled.meta[rows].reset_index(drop=True)
+    meta["subject"] = meta["subject"].str.split(":", n=1).str[1]
+    return Observations(np.nan_to_num(pooled.W[rows]), meta.drop(columns="cohort"), observed)

@@ -203,7 +203,7 @@ class MixedEffectsRegression:
     """
 
     def __init__(self, penalties=DEFAULT_PENALTIES, degrees=(1,), cv_min_groups: int = 4,
-                 max_folds: int = 50, max_rank: int = 400):
+                 max_folds: int = 60, max_rank: int = 400):
         self.penalties = penalties
         self.degrees = degrees
         self.cv_min_groups = cv_min_groups
@@ -302,6 +302,40 @@ class MixedEffectsRegression:
         _check_fitted(self, "coef_within_")
         Xw, Zb = self._split(self._filled(X))
         return self._design.features(Xw, self.degree_), self._design.z(Zb)
+
+    def polynomial(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The fitted model in the raw inputs: ``Y = c + X @ L + (X ** 2) @ Q``.
+
+        Returns
+        -------
+        c : ndarray, shape (m,)
+        L, Q : ndarray, shape (q, m)
+            Linear and square coefficients per input (``Q`` is zero for
+            runner-level inputs and for degree 1).  Valid for finite inputs
+            (the mean filling of missing runner inputs is not included).
+        """
+        _check_fitted(self, "coef_within_")
+        d = self._design
+        m = self.intercept_.shape[0]
+        q = len(self.within_)
+        c = self.intercept_.copy()
+        L, Q = np.zeros((q, m)), np.zeros((q, m))
+        within = np.flatnonzero(self.within_)
+        for i, j in enumerate(within):
+            centre, scale = d.centre[i], d.scale[i]
+            b1 = self.coef_within_[i]
+            b2 = self.coef_within_[len(within) + i] if self.degree_ >= 2 else 0.0
+            if self.degree_ > 2:
+                raise ValueError(f"degree {self.degree_}: the polynomial form is written for "
+                                 "degrees 1 and 2")
+            L[j] = b1 / scale - 2 * centre * b2 / scale**2
+            Q[j] = b2 / scale**2
+            c += -b1 * centre / scale + b2 * centre**2 / scale**2
+        for i, j in enumerate(np.flatnonzero(~self.within_)):
+            g = self.coef_runner_[i] * d.z_keep[i] / d.z_scale[i]
+            L[j] = g
+            c -= g * d.z_mean[i]
+        return c, L, Q
 
     def predict(self, X) -> np.ndarray:
         """Outputs for inputs ``X`` (m, q), shape (m, n_outputs); NaN runner inputs -> mean."""

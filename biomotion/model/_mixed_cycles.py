@@ -105,8 +105,21 @@ class MixedCycleModel:
         self.band_shrinkage = band_shrinkage
         self.pooling = pooling
 
-    def fit(self, obs) -> "MixedCycleModel":
-        """Fit on an Observations or a :class:`PooledCohorts`; returns self."""
+    def fit(self, obs, inputs=None) -> "MixedCycleModel":
+        """Fit on an Observations or a :class:`PooledCohorts`; returns self.
+
+        Parameters
+        ----------
+        inputs : ndarray, shape (n, 5), optional
+            The inputs (:data:`INPUT_COLUMNS`) instead of those read from
+            ``obs.meta`` (e.g. with factors a generator dropped held constant).
+        """
+        if inputs is not None:
+            inputs = np.asarray(inputs, dtype=float)
+            if inputs.shape != (len(obs.meta), len(INPUT_COLUMNS)):
+                raise ValueError(f"inputs of shape {inputs.shape}; expected "
+                                 f"({len(obs.meta)}, {len(INPUT_COLUMNS)}): {INPUT_COLUMNS}")
+        self._inputs = inputs
         if isinstance(obs, Observations):
             rows_observed = np.broadcast_to(obs.observed, (len(obs), N_VARIABLES))
             self._fit_arrays(obs.W, obs.meta.reset_index(drop=True), rows_observed,
@@ -115,9 +128,12 @@ class MixedCycleModel:
             cohort, ref = obs.cohort, obs.cohort == 0
             # the reference cohort alone (mean runner, linear speed effect) sets the levels
             alone = MixedCycleModel(penalties=(np.inf,), degrees=(1,), symmetry=False)
+            alone._inputs = None if inputs is None else inputs[ref]
             alone._fit_arrays(np.nan_to_num(obs.W[ref]), obs.meta[ref].reset_index(drop=True),
                               obs.observed[ref], np.zeros(int(ref.sum()), int), obs.names[:1])
-            offsets = obs.level_offsets(alone.predict)
+            rows = {name: np.flatnonzero(cohort == c) for c, name in enumerate(obs.names)}
+            offsets = obs.level_offsets(lambda m: alone.predict(
+                m if inputs is None else inputs[rows[m["cohort"].iloc[0]]]))
             W = np.nan_to_num(obs.W) - offsets[cohort][:, None, :]
             self._fit_arrays(W, obs.meta, obs.observed, cohort, obs.names)
             self.offsets_ = offsets
@@ -138,7 +154,7 @@ class MixedCycleModel:
         self.offsets_ = np.zeros((len(names), N_VARIABLES))
         W = np.where(rows_observed[:, None, :], W, 0.0)
         Wsym = self._symmetrise(W, rows_observed, cohort, meta) if self.symmetry else None
-        X = inputs_from_meta(meta)
+        X = inputs_from_meta(meta) if self._inputs is None else self._inputs
         groups = meta["subject"].astype(str).to_numpy()
         # Variables measured by the same cohorts form a block, fitted on those
         # cohorts' rows ("measured"); "em" fits one block on EM-filled cells.
@@ -199,17 +215,45 @@ class MixedCycleModel:
         result = parallel_analysis(W.reshape(len(W), -1), n_iter=200, random_state=0)
         return int(min(max(result.n_retained, 1), len(W) - 2))
 
-    def predict(self, meta, cohort: str | None = None) -> np.ndarray:
-        """Cycles (m, N, 72) for the inputs in ``meta`` (DataFrame with age, sex or gender,
-        height_m, weight_kg, speed_m_s), in ``cohort``'s frame (default: the reference).
+    def predict(self, inputs, cohort: str | None = None) -> np.ndarray:
+        """Cycles (m, N, 72) in ``cohort``'s frame (default: the reference).
+
+        Parameters
+        ----------
+        inputs : DataFrame or ndarray (m, 5)
+            A DataFrame with age, sex (or gender), height_m, weight_kg,
+            speed_m_s, or the inputs as columns :data:`INPUT_COLUMNS`.
         """
         _check_fitted(self, "regression_")
         c = self._cohort_index(cohort)
-        X = inputs_from_meta(meta)
-        out = np.zeros((len(meta), self.n_samples_, N_VARIABLES))
+        X = inputs_from_meta(inputs) if isinstance(inputs, pd.DataFrame) else \
+            np.array(inputs, dtype=float, ndmin=2)
+        out = np.zeros((len(X), self.n_samples_, N_VARIABLES))
         for variables, reg in self.blocks_:
-            out[..., variables] = reg.predict(X).reshape(len(meta), self.n_samples_, -1)
+            out[..., variables] = reg.predict(X).reshape(len(X), self.n_samples_, -1)
         return out + self.offsets_[c]
+
+    def affine(self, cohort: str | None = None):
+        """The model as ``cycle = c + x @ A + (x ** 2) @ Q`` for inputs x (:data:`INPUT_COLUMNS`).
+
+        Returns
+        -------
+        c : ndarray, shape (N * 72,)
+        A, Q : ndarray, shape (5, N * 72)
+            Sample-major like ``W.reshape(n, -1)``; unmeasured variables 0.
+        """
+        _check_fitted(self, "regression_")
+        N = self.n_samples_
+        c = np.zeros((N, N_VARIABLES))
+        A = np.zeros((len(INPUT_COLUMNS), N, N_VARIABLES))
+        Q = np.zeros_like(A)
+        for variables, reg in self.blocks_:
+            bc, bl, bq = reg.polynomial()
+            c[:, variables] = bc.reshape(N, -1)
+            A[:, :, variables] = bl.reshape(len(INPUT_COLUMNS), N, -1)
+            Q[:, :, variables] = bq.reshape(len(INPUT_COLUMNS), N, -1)
+        c = c + self.offsets_[self._cohort_index(cohort)]
+        return c.ravel(), A.reshape(len(INPUT_COLUMNS), -1), Q.reshape(len(INPUT_COLUMNS), -1)
 
     def band(self, cohort: str | None = None) -> PredictionBand | None:
         """The prediction band in ``cohort``'s frame (None when fitted without CV)."""

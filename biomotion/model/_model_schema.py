@@ -12,6 +12,7 @@ what was expected; a file that fails is never half-used.
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -45,23 +46,39 @@ ARRAYS_V2: dict[str, tuple] = {"pca_scale": ("N", N_VARIABLES)}
 GENDER_TABLE_COLUMNS = ("component", "b", "F_trial", "df_trial", "p_trial", "n_runners",
                         "b_runner", "F_runner", "df_runner", "p_runner", "runner_icc",
                         "b_mixed", "z_mixed", "p_mixed")
+#: Arrays added in format 3 (the square term of the mixed model's speed effect).
+ARRAYS_V3: dict[str, tuple] = {"quadratic_coef": (len(FACTORS), "P")}
+#: Arrays of a ``regression="mixed"`` model (format 3): each pooled cohort's level
+#: offset and each prediction band's half-width.
+MIXED_ARRAYS: dict[str, tuple] = {"cohort_offsets": ("C", N_VARIABLES),
+                                  "band_half_width": ("W", "N", N_VARIABLES)}
+#: Arrays only the PLS regression (the paper's step 5) has.
+PLS_ARRAYS = ("B", "x_mean", "intercept", "a", "b", "n_pls_components", "r2_curves",
+              "gender_pvalues", *(f"anova_{c}" for c in ANOVA_COLUMNS))
+#: Cohorts a pooled model may hold.
+MAX_COHORTS = 16
 #: Arrays present when the model chose its PCs by parallel analysis.
 PARALLEL_ARRAYS: dict[str, tuple] = {"pa_observed": ("e",), "pa_random": ("L",),
                                      "pa_random_mean": ("L",)}
 #: Arrays every synthesis uses: they must be finite (others may hold NaN, e.g. p-values).
 _SYNTHESIS = ("V", "w0", "affine_coef", "affine_intercept", "duration_coef", "B", "x_mean",
-              "intercept", "a", "b")
+              "intercept", "a", "b", "quadratic_coef", "cohort_offsets", "band_half_width")
 _DIMENSIONS = {"k": MAX_COMPONENTS, "d": MAX_OBSERVATIONS, "c": len(FACTORS) - 1, "m": 256,
                "t": 4 * MAX_COMPONENTS + 8, "e": MAX_OBSERVATIONS, "L": MAX_OBSERVATIONS,
-               "g": MAX_COMPONENTS}
+               "g": MAX_COMPONENTS, "C": MAX_COHORTS, "W": MAX_COHORTS}
 PARAMETERS = ("n_components", "pa_iterations", "pa_quantile", "max_pls_components",
               "r2_threshold", "alpha", "random_state", "pa_method", "pls_cv", "select_inputs")
 #: Parameters added in format 2.
 PARAMETERS_V2 = ("pa_null", "gender_test", "pls_scale")
+#: Parameters added in format 3.
+PARAMETERS_V3 = ("regression", "band_level")
 _TOP = ("format", "format_version", "parameters", "factors", "notices", "input_ranges",
         "variables", "n_samples", "n_observations", "total_variance", "duration_intercept",
         "duration_r2", "regression", "anova_terms", "parallel")
 _TOP_V2 = ("gender_table_columns",)
+_TOP_V3 = ("mixed",)
+_CHOICE_KEYS = ("cohorts", "n_variables", "degree", "symmetric", "penalty", "n_runners", "cv")
+_BAND_KEYS = ("cohort", "level", "multiplier", "n_residuals", "n_runners")
 _PA_METHODS = ("covariance", "correlation")
 _RANGES = ("age", "height_m", "weight_kg", "bmi", "speed_m_s")
 
@@ -140,9 +157,14 @@ def check_meta(meta, source: str, format_name: str, format_version: int) -> dict
         raise DataError(f"format_version {version!r} is newer than this biomotion reads "
                         f"({format_version}); upgrade biomotion", source)
     c.integer("format_version", version, 1, format_version)
-    v2 = version >= 2
-    c.dict("(top level)", meta, _TOP + (_TOP_V2 if v2 else ()))
-    p = c.dict("parameters", meta["parameters"], PARAMETERS + (PARAMETERS_V2 if v2 else ()))
+    v2, v3 = version >= 2, version >= 3
+    c.dict("(top level)", meta, _TOP + (_TOP_V2 if v2 else ()) + (_TOP_V3 if v3 else ()))
+    p = c.dict("parameters", meta["parameters"], PARAMETERS + (PARAMETERS_V2 if v2 else ())
+               + (PARAMETERS_V3 if v3 else ()))
+    if v3:
+        c.choice("parameters.regression", p["regression"], ("pls", "mixed"))
+        c.number("parameters.band_level", p["band_level"], 0, 1, open_low=True, open_high=True)
+        _check_mixed(c, meta["mixed"], p["regression"] == "mixed")
     if v2:
         c.choice("parameters.pa_null", p["pa_null"], PA_NULLS)
         c.choice("parameters.gender_test", p["gender_test"], GENDER_TESTS)
@@ -209,12 +231,55 @@ def check_meta(meta, source: str, format_name: str, format_version: int) -> dict
     return meta
 
 
+def _check_mixed(c: _Checker, mixed, expected: bool) -> None:
+    """The ``mixed`` block: null for a PLS model, the CV's choices and bands otherwise."""
+    if not expected:
+        if mixed is not None:
+            c.fail("mixed", mixed, "null for regression 'pls'")
+        return
+    m = c.dict("mixed", mixed, ("cohorts", "choice", "bands"))
+    names = c.strings("mixed.cohorts", m["cohorts"], MAX_COHORTS, 64)
+    if not names or len(set(names)) != len(names):
+        c.fail("mixed.cohorts", names, "distinct cohort names, at least one")
+    if not isinstance(m["choice"], list) or not 1 <= len(m["choice"]) <= 2**MAX_COHORTS:
+        c.fail("mixed.choice", m["choice"], "a list of the blocks' choices")
+    for i, block in enumerate(m["choice"]):
+        where = f"mixed.choice[{i}]"
+        c.dict(where, block, _CHOICE_KEYS)
+        c.strings(f"{where}.cohorts", block["cohorts"], MAX_COHORTS, 64, names)
+        c.integer(f"{where}.n_variables", block["n_variables"], 1, N_VARIABLES)
+        c.integer(f"{where}.degree", block["degree"], 1, 2)
+        if not isinstance(block["symmetric"], bool):
+            c.fail(f"{where}.symmetric", block["symmetric"], "true or false")
+        c.number(f"{where}.penalty", block["penalty"], 0, 1e300, none=True)
+        c.integer(f"{where}.n_runners", block["n_runners"], 1, MAX_OBSERVATIONS)
+        if not (isinstance(block["cv"], str)
+                and re.fullmatch(r"leave-one-runner-out|[0-9]{1,4}-fold grouped", block["cv"])):
+            c.fail(f"{where}.cv", block["cv"], "'leave-one-runner-out' or 'K-fold grouped'")
+    if not isinstance(m["bands"], list) or len(m["bands"]) > len(names):
+        c.fail("mixed.bands", m["bands"], "a list of at most one band per cohort")
+    for i, band in enumerate(m["bands"]):
+        where = f"mixed.bands[{i}]"
+        c.dict(where, band, _BAND_KEYS)
+        c.choice(f"{where}.cohort", band["cohort"], names)
+        c.number(f"{where}.level", band["level"], 0, 1, open_low=True, open_high=True)
+        c.number(f"{where}.multiplier", band["multiplier"], 0, 1e6)
+        c.integer(f"{where}.n_residuals", band["n_residuals"], 2, MAX_OBSERVATIONS)
+        c.integer(f"{where}.n_runners", band["n_runners"], 1, MAX_OBSERVATIONS)
+
+
 def expected_arrays(meta: dict) -> dict[str, tuple]:
     """The arrays (name -> shape spec) a file with this metadata must hold."""
     out = {**ARRAYS, **(PARALLEL_ARRAYS if meta["parallel"] is not None else {})}
     if meta["format_version"] >= 2:
         out.update(ARRAYS_V2)
         out.update({f"gender_table_{c}": ("g",) for c in meta["gender_table_columns"]})
+    if meta["format_version"] >= 3:
+        out.update(ARRAYS_V3)
+        if meta["parameters"]["regression"] == "mixed":
+            out.update(MIXED_ARRAYS)
+            for name in PLS_ARRAYS:
+                out.pop(name)
     return out
 
 
@@ -252,11 +317,23 @@ def check_values(arrays: dict, meta: dict, source: str) -> None:
             where = tuple(int(i) for i in np.argwhere(bad)[0])
             raise DataError(f"entry {name!r} holds {arr[where]!r} at {where}; expected finite "
                             "numbers: the file is damaged, refit and save it again", source)
-    if len(meta["anova_terms"]) != len(arrays["anova_component"]):
+    mixed = meta.get("mixed") is not None
+    if mixed:
+        if arrays["cohort_offsets"].shape[0] != len(meta["mixed"]["cohorts"]) or \
+                arrays["band_half_width"].shape[0] != len(meta["mixed"]["bands"]):
+            raise DataError(f"cohort_offsets has {arrays['cohort_offsets'].shape[0]} rows and "
+                            f"band_half_width {arrays['band_half_width'].shape[0]} for "
+                            f"{len(meta['mixed']['cohorts'])} cohorts and "
+                            f"{len(meta['mixed']['bands'])} bands; expected one per entry",
+                            source)
+        if (arrays["band_half_width"] < 0).any():
+            raise DataError("entry 'band_half_width' holds negative widths; expected >= 0: "
+                            "the file is damaged, refit and save it again", source)
+    elif len(meta["anova_terms"]) != len(arrays["anova_component"]):
         raise DataError(f"{len(meta['anova_terms'])} anova_terms for "
                         f"{len(arrays['anova_component'])} ANOVA rows; expected one per row",
                         source)
-    if len(meta["factors"]) and len(arrays["x_mean"]) != len(
+    if not mixed and len(meta["factors"]) and len(arrays["x_mean"]) != len(
             [f for f in meta["factors"] if f != "gender"]):
         raise DataError(f"x_mean has {len(arrays['x_mean'])} entries for the factors "
                         f"{meta['factors']}; expected one per continuous factor", source)
@@ -276,7 +353,7 @@ def check_predictions(gen, source: str) -> None:
     with np.errstate(over="ignore", invalid="ignore"):
         log_d = gen.duration_intercept_ + (grid * gen._kept_mask) @ gen.duration_coef_
         durations = np.exp(log_d)
-        values = (grid * gen._kept_mask) @ gen.affine_coef_ + gen.affine_intercept_
+        values = gen.synthesize(grid * gen._kept_mask).reshape(len(grid), -1)
     if not (np.isfinite(durations).all() and durations.min() >= MIN_STRIDE_S
             and durations.max() <= MAX_STRIDE_S):
         raise DataError(f"the model predicts strides of {np.nanmin(durations):.3g}-"

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import pandas as pd
 
-__all__ = ["Preset", "PRESETS", "preset_params", "list_presets"]
+__all__ = ["Preset", "PRESETS", "DEFAULT_PRESET", "preset_params", "list_presets"]
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,8 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
            {"n_components": "parallel", "pa_iterations": 1000, "pa_quantile": 0.95,
             "pa_method": "covariance", "pa_null": "identity", "max_pls_components": None,
             "r2_threshold": 0.01, "alpha": 0.05, "pls_cv": "loo", "select_inputs": False,
-            "gender_test": "trial", "pls_scale": True, "random_state": 0}),
+            "gender_test": "trial", "pls_scale": True, "random_state": 0,
+            "regression": "pls"}),
     Preset("default",
            "the paper's method with gender terms only where a runner-level test (residuals "
            "averaged per runner) is significant: sex varies between runners, not between a "
@@ -58,7 +59,17 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
            "(normal data with the observed column variances, 200 iterations); it is "
            "simulated from the data, so every validation fold simulates it again",
            {"pa_null": "variances", "pa_iterations": 200, "gender_test": "runner"}),
+    Preset("mixed",
+           "beyond the paper, the best under leave-one-runner-out on every cohort measured "
+           "(docs/validation.md): a mixed model of the cycles with speed effects within "
+           "runners and the runner-level inputs (height, weight, age, sex) shrunk, its "
+           "penalty, the degree of the speed effect and bilateral symmetry chosen by "
+           "leave-one-runner-out CV on the cohort in use, with a 90 % prediction band",
+           {"regression": "mixed"}),
 )}
+
+#: The preset ``biomotion fit`` uses unless told otherwise.
+DEFAULT_PRESET = "mixed"
 
 
 def preset_params(name: str) -> dict:
