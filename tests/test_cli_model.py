@@ -68,7 +68,8 @@ def test_validate_text_and_json(cohort_csv, capsys):
     assert code == 0, err
     data = json.loads(out)
     assert data["n_folds"] == 6
-    assert {r["model"] for r in data["stats"]} == {"generator", "mean_cycle", "least_squares"}
+    assert {r["model"] for r in data["stats"]} == {"generator", "mean_cycle",
+                                                   "least_squares_speed", "least_squares"}
 
 
 def test_validate_holdout(cohort_csv, tmp_path, capsys):
@@ -134,7 +135,7 @@ def test_validate_hamner_loso(hamner_dir, capsys):
     assert data["n_folds"] == 8 and data["n_subjects"] == 8
     assert all(v == "unobserved" for v in data["excluded"].values())
     sem = {r["model"]: r["mean"] for r in data["stats"] if r["metric"] == "sem_per_curve_deg"}
-    assert set(sem) == {"generator", "mean_cycle", "least_squares"}
+    assert set(sem) == {"generator", "mean_cycle", "least_squares_speed", "least_squares"}
     assert all(0 < v < 20 for v in sem.values())
 
 

@@ -261,13 +261,13 @@ def test_summary_json_and_histograms(recording):
     assert data["protocol"] == "loso" and data["n_folds"] == 4
     assert {r["model"] for r in data["stats"]} == set(biomotion.VALIDATION_MODELS)
     hist = res.histogram("icc")
-    assert hist.groupby("model")["count"].sum().tolist() == [len(obs)] * 3
+    assert hist.groupby("model")["count"].sum().tolist() == [len(obs)] * 4
     n_angle_curves = (res.per_curve.query("model == 'generator'")["kind"] == "angle").sum()
     assert res.histogram("sem", bins=5).groupby("model")["count"].sum().eq(n_angle_curves).all()
     per_var = res.per_variable("generator").set_index("variable")
     knee = res.per_curve.query("model == 'generator' and variable == 'RightLowerLeg.z'")
     assert_allclose(per_var.loc["RightLowerLeg.z", "sem"], knee["sem"].mean())
-    assert res.baselines == ("mean_cycle", "least_squares")
+    assert res.baselines == ("mean_cycle", "least_squares_speed", "least_squares")
     stats = res.stats().set_index(["metric", "model"])
     curve_sem = res.per_curve.query("model == 'least_squares' and kind == 'angle'")["sem"]
     assert_allclose(stats.loc[("sem_per_curve_deg", "least_squares"), "p95"],

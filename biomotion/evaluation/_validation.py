@@ -38,7 +38,7 @@ from ._metrics import _pair_stats
 from ..core._motion import Observations
 from ..core._skeleton import TRANSLATION_VARIABLES, VARIABLES
 
-__all__ = ["validate", "ValidationResults", "PAPER_VALIDATION", "VALIDATION_MODELS",
+__all__ = ["validate", "ValidationResults", "PAPER_VALIDATION", "VALIDATION_MODELS", "BASELINES",
            "DURATION_MODELS", "JOINT_GROUPS", "joint_group", "MOVING_SD_DEG"]
 
 #: The paper's validation figures (leave-one-out, 105 observations).
@@ -47,12 +47,16 @@ PAPER_VALIDATION: dict[str, dict[str, float]] = {
     "sem_per_curve_deg": {"mean": 4.16, "sd": 6.80, "p5": 0.41, "p95": 14.23},
 }
 
-#: Predictors compared by :func:`validate`: the generator and its two baselines.
+#: Predictors every :func:`validate` scores: the generator and its three baselines
+#: (models added with ``compare=`` or ``pool_with=`` are named by their preset).
 VALIDATION_MODELS: dict[str, str] = {
-    "generator": "generator (PCA + PLS + gender)",
+    "generator": "generator",
     "mean_cycle": "baseline: grand mean cycle",
-    "least_squares": "baseline: least squares",
+    "least_squares_speed": "baseline: least squares, speed only",
+    "least_squares": "baseline: least squares, all inputs",
 }
+#: The baselines among them.
+BASELINES: tuple[str, ...] = ("mean_cycle", "least_squares_speed", "least_squares")
 
 #: Stride-duration predictors compared by :func:`validate`.
 DURATION_MODELS: dict[str, str] = {
@@ -237,20 +241,22 @@ def _inputs(test: pd.DataFrame, train_ages: np.ndarray, gen) -> pd.DataFrame:
     return test
 
 
-def validate(obs: Observations, protocol: str = "loo", *, holdout: Observations | None = None,
+def validate(obs: Observations, protocol: str = "loso", *, holdout: Observations | None = None,
              preset: str | None = None, generator_params: dict | None = None,
+             compare=(), pool_with: dict | None = None,
              progress=None, moving_sd_deg: float = MOVING_SD_DEG,
              n_jobs: int | None = None) -> "ValidationResults":
-    """Validate the generator and its baselines on held-out observations.
+    """Validate the generator, other presets and the baselines on held-out observations.
 
     Parameters
     ----------
     obs : Observations
         The cohort, W of shape (n, N, 72).
-    protocol : {"loo", "loso"}
-        Leave one observation out (the paper's protocol) or one subject out
-        (all trials of a runner: generalising to a new person).  Ignored when
-        ``holdout`` is given.
+    protocol : {"loso", "loo"}
+        Leave one subject out (all trials of a runner: generalising to a new
+        person, the headline) or one observation out (the paper's protocol,
+        flattered by the runner's other trials).  Ignored when ``holdout`` is
+        given.
     holdout : Observations, optional
         External validation: fit once on ``obs``, evaluate on ``holdout``
         (same number of samples N).
@@ -259,6 +265,14 @@ def validate(obs: Observations, protocol: str = "loo", *, holdout: Observations 
         ``generator_params`` override it.
     generator_params : dict, optional
         Keyword arguments of :class:`biomotion.BioMotionGenerator`.
+    compare : sequence of str
+        More presets fitted and scored on the same folds, each named by its
+        preset in the results (e.g. ``("paper", "mixed")``).
+    pool_with : mapping of str to Observations, optional
+        Other cohorts (name -> observations, same N) added to every training
+        fold of each ``regression="mixed"`` model, as a further model named
+        ``"<name>+pooled"`` (``"generator+pooled"`` for the generator): the
+        held-out runners are always this cohort's, predicted in its frame.
     progress : callable(done, total), optional
         Called after each fold (e.g. a progress bar).
     moving_sd_deg : float
@@ -274,12 +288,34 @@ def validate(obs: Observations, protocol: str = "loo", *, holdout: Observations 
     ValidationResults
     """
     from ..model._generator import BioMotionGenerator  # the generator imports nothing from here
+    from ..model._pooling import pool_cohorts
     from ..model._presets import preset_params
 
     if not isinstance(obs, Observations):
         raise TypeError(f"obs is {type(obs).__name__}; expected biomotion.Observations")
     params = {**(preset_params(preset) if preset is not None else {}),
               **dict(generator_params or {})}
+    generators = {"generator": params}
+    for name in compare:
+        if name in generators or name in BASELINES or name in VALIDATION_MODELS:
+            raise ValueError(f"compare={tuple(compare)!r}: {name!r} is given twice or names a "
+                             "baseline; expected distinct preset names")
+        generators[name] = preset_params(name)
+    pool_with = dict(pool_with or {})
+    for other, data in pool_with.items():
+        if not isinstance(data, Observations) or data.n_samples != obs.n_samples:
+            raise ValueError(f"pool_with[{other!r}] must be Observations with "
+                             f"{obs.n_samples} samples per stride like the cohort")
+    if pool_with:
+        for name, p in list(generators.items()):
+            if p.get("regression") == "mixed":
+                generators[f"{name}+pooled"] = {**p, "_pooled": True}
+        if not any(p.get("_pooled") for p in generators.values()):
+            raise ValueError("pool_with= needs a regression='mixed' model (preset='mixed' "
+                             "or compare=('mixed',)): only the mixed model pools cohorts")
+    model_names = (*generators, *BASELINES)
+    pool_ages = [pd.to_numeric(d.meta["age"], errors="coerce").to_numpy(float)
+                 for d in pool_with.values()]
     if holdout is not None:
         if holdout.n_samples != obs.n_samples:
             raise ValueError(f"holdout has {holdout.n_samples} samples per cycle and the "
@@ -293,7 +329,8 @@ def validate(obs: Observations, protocol: str = "loo", *, holdout: Observations 
     keep, excluded = _evaluated(obs, target)
     is_trans = np.isin(VARIABLES, TRANSLATION_VARIABLES)
     moving = keep & ~is_trans & (target.W.std(axis=(0, 1)) >= moving_sd_deg)
-    preds = {name: np.zeros(target.W.shape) for name in VALIDATION_MODELS}
+    preds = {name: np.zeros(target.W.shape) for name in model_names}
+    bands: dict[str, np.ndarray] = {}
     durations = {name: np.full(target.n_observations, np.nan) for name in DURATION_MODELS}
     fold_of = np.zeros(target.n_observations, int)
     notes: list[str] = []
@@ -308,24 +345,44 @@ def validate(obs: Observations, protocol: str = "loo", *, holdout: Observations 
     dur_obs = pd.to_numeric(obs.meta["stride_duration_s"], errors="coerce").to_numpy(float)
     flat = obs.W.reshape(obs.n_observations, -1)
     gram = _centred_gram(flat) if holdout is None else None
+    def fit_one(p, train, train_idx):
+        fit_args = {"pa_reference": pa_references.get(len(train_idx))}
+        if p.get("_pooled"):
+            data = pool_cohorts({"cohort": train, **pool_with})
+            return BioMotionGenerator(**{k: v for k, v in p.items() if k != "_pooled"}).fit(data)
+        if gram is not None and p.get("regression", "pls") == "pls":
+            fit_args["_gram"] = _fold_gram(gram, train_idx)
+        gen = BioMotionGenerator(**p).fit(train, **fit_args)
+        if getattr(gen, "parallel_", None) is not None:
+            pa_references.setdefault(len(train_idx), gen.parallel_)
+        return gen
+
     def run_fold(train_idx, test_idx):
         """Fit on the training rows, predict the held-out ones (no shared state written)."""
         train = obs.subset(train_idx)
-        fit_args = {"pa_reference": pa_references.get(len(train_idx))}
-        if gram is not None:
-            fit_args["_gram"] = _fold_gram(gram, train_idx)
-        gen = BioMotionGenerator(**params).fit(train, **fit_args)
-        if getattr(gen, "parallel_", None) is not None:
-            pa_references.setdefault(len(train_idx), gen.parallel_)
-        held_out = _inputs(inputs.iloc[test_idx], x_obs[train_idx, 0], gen)
         shape = (len(test_idx), *obs.W.shape[1:])
-        cycles, durations = gen.predict_with_duration(held_out)
-        return {
-            "generator": cycles,
+        cycles, widths = {}, {}
+        for name, p in generators.items():
+            gen = fit_one(p, train, train_idx)
+            # the held-out runners' cohort is the reference frame of a pooled fit
+            ages = x_obs[train_idx, 0] if not p.get("_pooled") else np.concatenate(
+                [x_obs[train_idx, 0], *pool_ages])
+            held_out = _inputs(inputs.iloc[test_idx], ages, gen)
+            if name == "generator":
+                cycles[name], durations = gen.predict_with_duration(held_out)
+            else:
+                cycles[name] = gen.predict(held_out)
+            band = gen.band() if hasattr(gen, "band") else None
+            if band is not None:
+                widths[name] = np.broadcast_to(band.half_width, shape)
+        cycles.update({
             "mean_cycle": np.broadcast_to(train.W.mean(axis=0), shape),
+            "least_squares_speed": _least_squares(x_obs[train_idx, 4:5], flat[train_idx],
+                                                  x_target[test_idx, 4:5]).reshape(shape),
             "least_squares": _least_squares(x_obs[train_idx], flat[train_idx],
                                             x_target[test_idx]).reshape(shape),
-        }, {
+        })
+        return cycles, widths, {
             "generator": durations,
             "speed_only": _log_linear(x_obs[train_idx, 4:5], dur_obs[train_idx],
                                       x_target[test_idx, 4:5]),
@@ -345,9 +402,11 @@ def validate(obs: Observations, protocol: str = "loo", *, holdout: Observations 
             for done, future in enumerate(as_completed(futures), 1):
                 i = futures[future]
                 test_idx = folds[i][1]
-                cycles, strides = future.result()
+                cycles, widths, strides = future.result()
                 for name, values in cycles.items():
                     preds[name][test_idx] = values
+                for name, values in widths.items():
+                    bands.setdefault(name, np.full(target.W.shape, np.nan))[test_idx] = values
                 for name, values in strides.items():
                     durations[name][test_idx] = values
                 fold_of[test_idx] = i
@@ -357,7 +416,8 @@ def validate(obs: Observations, protocol: str = "loo", *, holdout: Observations 
         if str(w.message) not in notes:
             notes.append(str(w.message))
     scored = [_score(name, target.W, preds[name], target.meta, fold_of, keep, moving)
-              for name in VALIDATION_MODELS]
+              for name in model_names]
+    coverage = _coverage(target, preds, bands, keep & ~is_trans, moving)
     measured = pd.to_numeric(target.meta["stride_duration_s"], errors="coerce").to_numpy(float)
     duration = pd.concat([pd.DataFrame({
         "model": name, "observation": np.arange(target.n_observations), "fold": fold_of,
@@ -378,7 +438,47 @@ def validate(obs: Observations, protocol: str = "loo", *, holdout: Observations 
         duration=duration,
         moving_sd_deg=float(moving_sd_deg),
         flat_variables=flat_names,
+        models=model_names,
+        labels=_labels(generators, params, preset, pool_with),
+        band_coverage=coverage,
     )
+
+
+def _labels(generators: dict, params: dict, preset: str | None, pool_with: dict) -> dict:
+    """Readable names of the models: the generator's preset and regression, the baselines."""
+    out = {}
+    for name, p in generators.items():
+        base = name.split("+")[0]
+        what = ("mixed model" if p.get("regression") == "mixed" else "PCA + PLS + gender")
+        if base == "generator":
+            label = f"generator ({preset + ' preset, ' if preset else ''}{what})"
+        else:
+            label = f"preset {base} ({what})"
+        if p.get("_pooled"):
+            label += f", pooled with {', '.join(pool_with)}"
+        out[name] = label
+    out.update({name: VALIDATION_MODELS[name] for name in BASELINES})
+    return out
+
+
+def _coverage(target: Observations, preds: dict, bands: dict, angles: np.ndarray,
+              moving: np.ndarray) -> pd.DataFrame:
+    """Share of measured held-out samples inside each model's band, per joint group.
+
+    Rows ``model, group, level, n_samples, coverage``: ``group`` is ``"all"``
+    (every scored angle), ``"moving"`` or a :data:`JOINT_GROUPS` name (its
+    moving angles).
+    """
+    rows = []
+    groups = np.array([joint_group(v) for v in VARIABLES])
+    for name, width in bands.items():
+        inside = np.abs(target.W - preds[name]) <= width
+        for group, cols in (("all", angles), ("moving", moving),
+                            *((g, moving & (groups == g)) for g in JOINT_GROUPS)):
+            if cols.any():
+                rows.append({"model": name, "group": group, "n_samples": int(
+                    inside[..., cols].size), "coverage": float(inside[..., cols].mean())})
+    return pd.DataFrame(rows, columns=["model", "group", "n_samples", "coverage"])
 
 
 def _centred_gram(flat: np.ndarray) -> np.ndarray:
@@ -484,9 +584,18 @@ class ValidationResults:
         The SD (deg) from which an angle counts as moving.
     flat_variables : tuple of str
         The scored angles below it, reported apart.
+    models : tuple of str
+        Every model scored, in order: ``generator``, the compared presets,
+        the pooled variants, then the baselines.
+    labels : dict of str to str
+        A readable name of each model.
+    band_coverage : DataFrame
+        Models with a prediction band (the mixed model): ``model, group,
+        n_samples, coverage``, the share of the held-out runners' measured
+        angle samples inside the band, over all scored angles (``all``), the
+        moving ones (``moving``) and each joint group's moving angles.
     baselines : tuple of str
-        The baselines' names in the ``model`` columns (``mean_cycle``,
-        ``least_squares``).
+        The baselines' names in the ``model`` columns (:data:`BASELINES`).
     """
 
     protocol: str
@@ -501,15 +610,37 @@ class ValidationResults:
     duration: pd.DataFrame = field(default_factory=pd.DataFrame, repr=False)
     moving_sd_deg: float = MOVING_SD_DEG
     flat_variables: tuple = ()
+    models: tuple = tuple(VALIDATION_MODELS)
+    labels: dict = field(default_factory=lambda: dict(VALIDATION_MODELS))
+    band_coverage: pd.DataFrame = field(default_factory=pd.DataFrame, repr=False)
 
     @property
     def baselines(self) -> tuple[str, ...]:
         """Names of the baselines scored on the same folds as the generator."""
-        return tuple(m for m in VALIDATION_MODELS if m != "generator")
+        return tuple(m for m in self.models if m in BASELINES)
 
     @property
     def n_observations(self) -> int:
         return int((self.per_observation["model"] == "generator").sum())
+
+    def table(self, metric: str = "sem_per_curve_deg") -> pd.DataFrame:
+        """One metric's mean for every model, with its ratio to each baseline.
+
+        Returns
+        -------
+        DataFrame
+            Indexed by model (in :attr:`models` order): ``label``, ``mean`` and
+            ``vs_<baseline>`` (the mean divided by that baseline's).
+        """
+        stats = self.stats()
+        part = stats[stats["metric"] == metric].set_index("model").reindex(list(self.models))
+        if part["n"].isna().all():
+            raise ValueError(f"metric {metric!r}; expected one of {sorted(stats['metric'].unique())}")
+        out = pd.DataFrame({"label": [self.labels[m] for m in self.models],
+                            "mean": part["mean"].to_numpy()}, index=list(self.models))
+        for b in self.baselines:
+            out[f"vs_{b}"] = out["mean"] / out.loc[b, "mean"]
+        return out
 
     def _values(self, model: str, table: str, column: str, subset: str | None) -> pd.Series:
         df = self.per_observation if table == "obs" else self.per_curve
@@ -530,7 +661,7 @@ class ValidationResults:
         """Tidy summary: one row per (metric, model) with n, mean, sd, p5, p95."""
         rows = []
         for key, _, table, column, subset in _METRICS:
-            for model in VALIDATION_MODELS:
+            for model in self.models:
                 rows.append({"metric": key, "model": model,
                              **_describe(self._values(model, table, column, subset))})
         return pd.DataFrame(rows)
@@ -584,7 +715,7 @@ class ValidationResults:
             raise ValueError(f"curves {curves!r}; expected one of {sorted(subsets)}")
         source = ("obs", "icc", None) if metric == "icc" else ("curve", "sem", subsets[curves])
         values = {m: self._values(m, *source).to_numpy(dtype=float)
-                  for m in VALIDATION_MODELS}
+                  for m in self.models}
         pooled = np.concatenate(list(values.values()))
         edges = np.histogram_bin_edges(pooled[np.isfinite(pooled)], bins=bins)
         rows = []
@@ -614,7 +745,7 @@ class ValidationResults:
             + (f" ({_short_list(self.flat_variables)})" if n_flat else ""),
         ]
         table = self.stats().set_index(["metric", "model"])
-        width = max(len(label) for label in (*VALIDATION_MODELS.values(),
+        width = max(len(label) for label in (*self.labels.values(),
                                              *DURATION_MODELS.values())) + 2
 
         def cell(metric, model):
@@ -625,16 +756,28 @@ class ValidationResults:
                 ("icc_per_curve", "ICC curve"), ("icc_per_observation", "ICC obs")]
         lines += ["", "Headline, moving angles (means; ICC obs = Fig. 4 over all angles)",
                   f"  {'':{width}}" + "".join(f"{h:>10}" for _, h in head)]
-        for model, label in VALIDATION_MODELS.items():
-            lines.append(f"  {label:{width}}" + "".join(cell(k, model) for k, _ in head))
+        for model in self.models:
+            lines.append(f"  {self.labels[model]:{width}}" + "".join(cell(k, model)
+                                                                     for k, _ in head))
         p = PAPER_VALIDATION
         lines.append(f"  {'paper (loo, 105 obs.)':{width}}{p['sem_per_curve_deg']['mean']:>10.3f}"
                      f"{'-':>10}{'-':>10}{p['icc_per_observation']['mean']:>10.3f}")
         lines += ["", "RMSE per joint group, moving angles, deg (mean per curve)",
                   f"  {'':{width}}" + "".join(f"{g:>10}" for g in JOINT_GROUPS)]
-        for model, label in VALIDATION_MODELS.items():
-            lines.append(f"  {label:{width}}" + "".join(cell(f"rmse_deg_{g}", model)
-                                                          for g in JOINT_GROUPS))
+        for model in self.models:
+            lines.append(f"  {self.labels[model]:{width}}" + "".join(
+                cell(f"rmse_deg_{g}", model) for g in JOINT_GROUPS))
+        cov = self.band_coverage
+        if len(cov):
+            groups = ["all", "moving", *JOINT_GROUPS]
+            lines += ["", "Prediction band: share of the held-out runners' measured samples "
+                      "inside it (target 85-95 % for a 90 % band)",
+                      f"  {'':{width}}" + "".join(f"{g:>10}" for g in groups)]
+            table_cov = cov.set_index(["model", "group"])["coverage"]
+            for model in cov["model"].unique():
+                lines.append(f"  {self.labels[model]:{width}}" + "".join(
+                    f"{100 * table_cov[(model, g)]:>9.1f}%" if (model, g) in table_cov.index
+                    else f"{'-':>10}" for g in groups))
         dur = self.duration_stats()
         if len(dur):
             lines += ["", "Stride duration, held-out trials",
@@ -652,7 +795,7 @@ class ValidationResults:
             lines += ["", heading,
                       f"  {'':{width}}{'n':>7}{'mean':>10}{'sd':>10}{'p5':>10}{'p95':>10}"]
             for row in part.itertuples():
-                lines.append(f"  {VALIDATION_MODELS[row.model]:{width}}{row.n:>7}{row.mean:>10.3f}"
+                lines.append(f"  {self.labels[row.model]:{width}}{row.n:>7}{row.mean:>10.3f}"
                              f"{row.sd:>10.3f}{row.p5:>10.3f}{row.p95:>10.3f}")
             if key in PAPER_VALIDATION:
                 pv = PAPER_VALIDATION[key]
@@ -681,7 +824,10 @@ class ValidationResults:
             "excluded": dict(self.excluded),
             "moving_sd_deg": self.moving_sd_deg,
             "flat_variables": list(self.flat_variables),
+            "models": list(self.models),
+            "labels": dict(self.labels),
             "stats": records(self.stats()),
+            "band_coverage": records(self.band_coverage),
             "duration": records(self.duration_stats()),
             "paper": PAPER_VALIDATION,
             "histograms": {m: records(self.histogram(m)) for m in ("icc", "sem")},

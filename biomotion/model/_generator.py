@@ -290,7 +290,8 @@ class BioMotionGenerator:
         Q: ``cycle = c + x @ A + (x ** 2) @ Q`` (zero for ``pls``; the mixed
         model's speed effect may be quadratic).
     duration_coef_ : ndarray, shape (5,), duration_intercept_ : float
-        ``log(stride_duration_s) = duration_intercept_ + design @ duration_coef_`` (OLS).
+        ``log(stride_duration_s) = duration_intercept_ + design @ duration_coef_`` (OLS;
+        for ``regression="mixed"`` the mixed model, speed within runners, degree 1).
     duration_r2_ : float
         In-sample R^2 of that fit.
     observed_ : ndarray of bool, shape (72,)
@@ -545,6 +546,8 @@ class BioMotionGenerator:
         ok = np.isfinite(dur) & (dur > 0)
         if ok.sum() < 2:
             self._fallback_duration(design, kept)
+        elif self.regression == "mixed":
+            self._fit_mixed_logduration(dur, ok, design, kept, meta)
         else:
             self._fit_logduration(dur, ok, design, kept)
         ranges = {}
@@ -567,6 +570,25 @@ class BioMotionGenerator:
         self.duration_intercept_ = float(coef[0])
         self.duration_coef_ = np.zeros(5)
         self.duration_coef_[cols] = coef[1:]
+
+    def _fit_mixed_logduration(self, dur, ok, design, kept, meta) -> None:
+        # Cadence is a runner's trait as much as the cycle is: the same mixed
+        # model (speed within runners, runner inputs shrunk by CV), kept
+        # log-linear (degree 1) so the duration stays one exp of the design.
+        from ._mixed import MixedEffectsRegression
+
+        cols = [FACTORS.index(f) for f in kept]
+        X = design[ok][:, cols]
+        y = np.log(dur[ok])
+        groups = meta["subject"].astype(str).to_numpy()[ok]
+        reg = MixedEffectsRegression(degrees=(1,)).fit(X, y[:, None], groups)
+        c, L, _ = reg.polynomial()
+        fitted = c[0] + X @ L[:, 0]
+        ss = ((y - y.mean()) ** 2).sum()
+        self.duration_r2_ = float(1 - ((y - fitted) ** 2).sum() / ss) if ss > 0 else 0.0
+        self.duration_intercept_ = float(c[0])
+        self.duration_coef_ = np.zeros(5)
+        self.duration_coef_[cols] = L[:, 0]
 
     def _fallback_duration(self, design, kept) -> None:
         # Time-normalised tables (e.g. BMC-RIC) carry no stride durations:
@@ -885,9 +907,11 @@ class BioMotionGenerator:
             + (" of the standardised W" if self.pa_method == "correlation" else ""),
         ]
         lines += self._mixed_summary() if self.regression == "mixed" else self._pls_summary()
-        lines.append(f"  stride duration: OLS of log(stride_duration_s) on the factors, "
-                     f"R^2 = {self.duration_r2_:.3f} (in sample; validate() scores it on "
-                     "held-out trials)")
+        how = ("the mixed model of log(stride_duration_s) (speed within runners, runner "
+               "inputs shrunk)" if self.regression == "mixed" else
+               "OLS of log(stride_duration_s) on the factors")
+        lines.append(f"  stride duration: {how}, R^2 = {self.duration_r2_:.3f} (in sample; "
+                     "validate() scores it on held-out trials)")
         lines += [f"  notice: {m}" for m in self.notices_]
         return "\n".join(lines)
 
