@@ -38,8 +38,15 @@ def test_fit_prints_the_model(cohort_csv, tmp_path, capsys):
     assert path.exists()
     assert "18 observations, 6 subjects" in out
     low = out.lower()
-    for needle in ("component", "variance", "pls", "gender"):
+    # the default preset is the mixed model; the paper's method is one switch away
+    for needle in ("variance", "mixed model", "leave-one-runner-out cv", "prediction band",
+                   "'paper' preset"):
         assert needle in low, needle
+    code, out, err = _run(capsys, ["fit", cohort_csv, "-o", tmp_path / "paper.npz",
+                                   "--preset", "paper", "--pa-iterations", "20"])
+    assert code == 0, err
+    for needle in ("component", "variance", "pls", "gender"):
+        assert needle in out.lower(), needle
 
 
 def test_generate_bvh_and_csv(model, tmp_path, capsys):
@@ -63,13 +70,18 @@ def test_validate_text_and_json(cohort_csv, capsys):
                                    "--pa-iterations", "20"])
     assert code == 0, err
     assert "leave-one-subject-out" in out and "baseline: least squares" in out
-    code, out, err = _run(capsys, ["validate", cohort_csv, "--protocol", "loso", "--json",
-                                   "--pa-iterations", "20"])
+    for preset in ("paper", "default", "matched"):  # every other preset, by default
+        assert f"{preset} preset (PCA + PLS + gender)" in out
+    assert "generator (mixed preset: mixed model)" in out and "Prediction band" in out
+    code, out, err = _run(capsys, ["validate", cohort_csv, "--json", "--pa-iterations", "20",
+                                   "--compare"])
     assert code == 0, err
     data = json.loads(out)
-    assert data["n_folds"] == 6
+    assert data["n_folds"] == 6 and data["protocol"] == "loso"  # the default protocol
     assert {r["model"] for r in data["stats"]} == {"generator", "mean_cycle",
                                                    "least_squares_speed", "least_squares"}
+    code, out, err = _run(capsys, ["validate", cohort_csv, "--compare", "fancy"])
+    assert code == 2 and "unknown preset" in err
 
 
 def test_validate_holdout(cohort_csv, tmp_path, capsys):
@@ -129,13 +141,15 @@ def test_observations_table_is_read_as_is(cohort_csv):
 @pytest.mark.shared
 def test_validate_hamner_loso(hamner_dir, capsys):
     code, out, err = _run(capsys, ["validate", "hamner2013", "--protocol", "loso", "--json",
-                                   "--pa-iterations", "50"])
+                                   "--pa-iterations", "50", "--compare", "paper"])
     assert code == 0, err
     data = json.loads(out)
     assert data["n_folds"] == 8 and data["n_subjects"] == 8
     assert all(v == "unobserved" for v in data["excluded"].values())
     sem = {r["model"]: r["mean"] for r in data["stats"] if r["metric"] == "sem_per_curve_deg"}
-    assert set(sem) == {"generator", "mean_cycle", "least_squares_speed", "least_squares"}
+    assert set(sem) == {"generator", "paper", "mean_cycle", "least_squares_speed",
+                        "least_squares"}
+    assert {r["model"] for r in data["band_coverage"]} == {"generator"}
     assert all(0 < v < 20 for v in sem.values())
 
 

@@ -28,7 +28,7 @@ def results(cohort):
 def test_every_model_on_the_same_loso_folds(cohort, results):
     assert results.protocol == "loso"  # the headline protocol is the default
     assert results.models == ("generator", "paper", *BASELINES)
-    assert results.labels["paper"].startswith("preset paper")
+    assert results.labels["paper"].startswith("paper preset")
     subjects = cohort.meta["subject"].to_numpy()
     for train_idx, test_idx in ((np.flatnonzero(subjects != s), np.flatnonzero(subjects == s))
                                 for s in np.unique(subjects)):

@@ -19,12 +19,17 @@ _SEXES = {"M": "M", "MALE": "M", "MAN": "M", "F": "F", "FEMALE": "F", "WOMAN": "
 def register(subparsers) -> None:
     """Add ``fit``, ``generate`` and ``validate`` to the CLI parser."""
     fit = subparsers.add_parser(
-        "fit", help="fit the generator (PCA + parallel analysis + PLS + gender) to a cohort",
+        "fit", help="fit the generator to a cohort (default: the mixed model, the best under "
+        "leave-one-runner-out; --preset paper for the paper's method)",
         description="Fit the bio-motion generator to a cohort CSV (or to an observations "
-        "table written by 'biomotion cycles') and save it.")
+        "table written by 'biomotion cycles', or a bundled cohort name) and save it. The "
+        "default preset 'mixed' is the model that predicts runners it never saw best "
+        "(docs/validation.md); '--preset paper' is the paper's method exactly.")
     fit.add_argument("cohort", metavar="COHORT.csv")
     fit.add_argument("-o", "--output", required=True, metavar="MODEL", type=Path,
                      help="where to save the fitted generator")
+    _pool_option(fit, "fit on COHORT and this cohort together (the mixed model only; the "
+                      "model's frame is COHORT's)")
     add_stride_option(fit)
     _model_options(fit)
     fit.set_defaults(func=_fit)
@@ -46,18 +51,32 @@ def register(subparsers) -> None:
     gen.add_argument("--fps", type=bounded("fps", integer=False), default=120.0,
                      help="frame rate (default 120)")
     gen.add_argument("--format", choices=("bvh", "csv"),
-                     help="output format (default: from the file name, else bvh)")
+                     help="output format (default: from the file name, else bvh); a CSV "
+                     "holds the prediction band's edges too when the model has one")
+    gen.add_argument("--cohort", metavar="NAME",
+                     help="a pooled model's cohort whose frame (joint-angle levels) to use "
+                     "(default: the first cohort fitted)")
     gen.add_argument("-o", "--output", required=True, metavar="FILE", type=Path)
     gen.set_defaults(func=_generate)
 
     val = subparsers.add_parser(
-        "validate", help="leave-one-out / leave-one-subject-out / external validation",
-        description="Refit the generator without each held-out observation (loo) or "
-        "runner (loso), or fit on COHORT and test on --holdout, and report ICC and SEM "
-        "beside two baselines (grand mean cycle, least squares).")
+        "validate", help="leave-one-runner-out / leave-one-out / external validation of "
+        "every model beside the baselines",
+        description="Refit the generator without each held-out runner (loso, the default "
+        "and headline) or observation (loo), or fit on COHORT and test on --holdout; score "
+        "the generator (--preset), every other preset (--compare) and three baselines (grand "
+        "mean cycle, least squares on speed only, least squares on all inputs) on the same "
+        "folds, per joint group, with the prediction band's coverage.")
     val.add_argument("cohort", metavar="COHORT.csv",
                      help="cohort CSV, observations table, or a bundled cohort name")
-    val.add_argument("--protocol", choices=("loo", "loso"), default="loo")
+    val.add_argument("--protocol", choices=("loso", "loo"), default="loso",
+                     help="loso: leave one runner out (default); loo: one observation, the "
+                     "paper's protocol")
+    val.add_argument("--compare", nargs="*", metavar="PRESET",
+                     help="presets scored beside the generator (default: every other preset; "
+                     "give none to score the generator alone)")
+    _pool_option(val, "also score the mixed model fitted on each training fold plus this "
+                      "cohort (the held-out runners stay COHORT's)")
     val.add_argument("--holdout", metavar="OTHER.csv",
                      help="external validation: fit on COHORT, evaluate on this cohort "
                      "(--protocol is then ignored)")
@@ -68,13 +87,20 @@ def register(subparsers) -> None:
     val.set_defaults(func=_validate)
 
 
-def _model_options(parser) -> None:
-    from ..model._presets import PRESETS
+def _pool_option(parser, text: str) -> None:
+    parser.add_argument("--pool-with", action="append", default=[], metavar="OTHER",
+                        help=f"{text}: a cohort CSV, observations table or bundled name "
+                        "(repeatable)")
 
-    parser.add_argument("--preset", choices=sorted(PRESETS), default="default",
-                        help="named set of the model's statistical choices: 'paper' is the "
-                             "paper's method exactly (docs/model.md); the options below "
-                             "override it (default: default)")
+
+def _model_options(parser) -> None:
+    from ..model._presets import DEFAULT_PRESET, PRESETS
+
+    parser.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET,
+                        help="named set of the model's statistical choices: 'mixed' (the "
+                             "default) predicts new runners best, 'paper' is the paper's "
+                             "method exactly (docs/model.md); the options below override it "
+                             f"(default: {DEFAULT_PRESET})")
     parser.add_argument("--pa-iterations", type=bounded("pa_iterations"),
                         help="parallel-analysis iterations (default: the preset's, 1000)")
     parser.add_argument("--alpha", type=fraction,
@@ -170,17 +196,53 @@ def _fit(args) -> int:
     inputs = [("the cohort table", Path(args.cohort))] if Path(args.cohort).is_file() else []
     check_outputs([("-o", args.output)], inputs)
     obs = read_observations(args.cohort, args)
+    params = _generator_params(args)
+    data = _pooled(args, obs, params)
     show = progress(args, "fit")
     if show is not None:
-        print(f"fitting: PCA, parallel analysis ({args.pa_iterations} iterations), PLS, "
-              f"gender model on {len(obs)} observations...", file=sys.stderr, flush=True)
+        step5 = ("the mixed model" if params.get("regression") == "mixed"
+                 else "PLS, gender model")
+        print(f"fitting: PCA, parallel analysis ({params.get('pa_iterations', 1000)} "
+              f"iterations), {step5} on {len(data.meta)} observations...", file=sys.stderr,
+              flush=True)
     with _about(args.cohort, "fit the generator to this cohort"):
-        gen = BioMotionGenerator(**_generator_params(args)).fit(obs)
+        gen = BioMotionGenerator(**params).fit(data)
     save_generator(gen, args.output)
     print(gen.summary())
-    print(f"\nsaved {args.output} ({len(obs)} observations, "
-          f"{obs.meta['subject'].nunique()} subjects)")
+    print(f"\nsaved {args.output} ({len(data.meta)} observations, "
+          f"{data.meta['subject'].nunique()} subjects)")
     return 0
+
+
+def _others(args, obs) -> dict:
+    """The --pool-with cohorts by name (same N as the main cohort)."""
+    others = {}
+    for path in args.pool_with:
+        other = read_observations(path, args)
+        if other.n_samples != obs.n_samples:
+            raise UsageError(f"--pool-with {path}: {other.n_samples} samples per stride, but "
+                             f"{args.cohort} has {obs.n_samples}; expected the same N")
+        name = Path(path).stem if Path(path).is_file() else str(path)
+        if name in others or name == _cohort_name(args.cohort):
+            raise UsageError(f"--pool-with {path}: the cohort name {name!r} is given twice")
+        others[name] = other
+    return others
+
+
+def _cohort_name(path) -> str:
+    return Path(path).stem if Path(path).is_file() else str(path)
+
+
+def _pooled(args, obs, params):
+    """The cohort, or it pooled with the --pool-with cohorts (the mixed model only)."""
+    from ..model._pooling import pool_cohorts
+
+    if not args.pool_with:
+        return obs
+    if params.get("regression") != "mixed":
+        raise UsageError("--pool-with needs the mixed model (--preset mixed, the default): "
+                         "the paper's PLS cannot honour each cohort's variables")
+    return pool_cohorts({_cohort_name(args.cohort): obs, **_others(args, obs)})
 
 
 def _sex(value: str) -> str:
@@ -202,8 +264,11 @@ def _generate(args) -> int:
     fmt = args.format or ("csv" if str(args.output).lower().endswith(".csv") else "bvh")
     check_outputs([("-o", args.output)], [("the --model file", args.model)])
     gen = load_generator(args.model)
+    if args.cohort is not None and args.cohort not in gen.cohorts_:
+        raise UsageError(f"--cohort {args.cohort!r}; the model was fitted on "
+                         f"{', '.join(repr(c) for c in gen.cohorts_ if c) or 'one cohort'}")
     cycle = gen.cycle(age=args.age, sex=sex, height_m=args.height, speed_m_s=args.speed,
-                      weight_kg=args.weight, bmi=args.bmi)
+                      weight_kg=args.weight, bmi=args.bmi, cohort=args.cohort)
     stride = cycle.stride_duration_s
     if not MIN_STRIDE_S <= stride <= MAX_STRIDE_S:
         raise DataError(f"the model predicts a stride of {stride:.3g} s for these inputs; "
@@ -211,8 +276,10 @@ def _generate(args) -> int:
                         "outside the model's training range?)", args.model)
     if fmt == "csv":
         cycle.to_csv(args.output)
+        band = ("" if cycle.band is None else
+                f", with its {100 * cycle.band_level:g} % prediction band (_lower/_upper columns)")
         print(f"wrote {args.output}: one cycle, {cycle.values.shape[0]} samples x "
-              f"{cycle.values.shape[1]} variables, stride {stride:.3f} s")
+              f"{cycle.values.shape[1]} variables, stride {stride:.3f} s{band}")
         return 0
     frames = math.ceil(args.cycles * stride * args.fps)
     if frames > MAX_FRAMES:
@@ -243,9 +310,23 @@ def _validate(args) -> int:
         raise UsageError(f"--holdout {args.holdout}: {holdout.n_samples} samples per stride, "
                          f"but {args.cohort} has {obs.n_samples}; expected the same N (rerun "
                          "'biomotion cycles --samples')")
+    from ..model._presets import PRESETS
+
+    compare = ([p for p in PRESETS if p != args.preset] if args.compare is None
+               else list(dict.fromkeys(args.compare)))
+    unknown = [p for p in compare if p not in PRESETS]
+    if unknown:
+        raise UsageError(f"--compare {' '.join(unknown)}: unknown preset(s); expected among "
+                         f"{', '.join(sorted(PRESETS))}")
+    compare = [p for p in compare if p != args.preset]
+    params = _generator_params(args)
+    others = _others(args, obs) if args.pool_with else {}
+    if others and params.get("regression") != "mixed" and "mixed" not in compare:
+        raise UsageError("--pool-with needs the mixed model (--preset mixed, the default, or "
+                         "--compare mixed)")
     with _about(args.cohort, "validate on this cohort"):
-        results = validate(obs, args.protocol, holdout=holdout,
-                           generator_params=_generator_params(args),
+        results = validate(obs, args.protocol, holdout=holdout, generator_params=params,
+                           preset=args.preset, compare=tuple(compare), pool_with=others,
                            progress=progress(args, "fold"))
     print(results.to_json() if args.json else results.summary())
     return 0

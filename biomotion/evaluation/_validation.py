@@ -451,9 +451,9 @@ def _labels(generators: dict, params: dict, preset: str | None, pool_with: dict)
         base = name.split("+")[0]
         what = ("mixed model" if p.get("regression") == "mixed" else "PCA + PLS + gender")
         if base == "generator":
-            label = f"generator ({preset + ' preset, ' if preset else ''}{what})"
+            label = f"generator ({preset + ' preset: ' if preset else ''}{what})"
         else:
-            label = f"preset {base} ({what})"
+            label = f"{base} preset ({what})"
         if p.get("_pooled"):
             label += f", pooled with {', '.join(pool_with)}"
         out[name] = label
