@@ -11,9 +11,11 @@ never influences a choice.
     python benchmarks/model_research.py --cohorts hamner2013 -o research.json
     python benchmarks/model_research.py --json          # the JSON report on stdout instead
 
-Cohorts: ``hamner2013`` (the pipeline's strides), ``hamner2013-forceplate``
-(strides cut at the force plates' right foot strikes, with toe-off phases;
-``_hamner_fp.py``), ``simulated-lab`` and ``bmc-ric``.
+Cohorts: ``hamner2013`` (needs ../shared/datasets), ``simulated-lab`` and
+``bmc-ric``.  The registration candidate needs the toe-off and left-strike
+phases of steps 1-3, so it runs on the first two.  Metrics as
+:func:`biomotion.validate`: the headline SEM over the moving angles (SD >= 1
+deg across the cohort), and over all angles.
 """
 
 from __future__ import annotations
@@ -33,8 +35,8 @@ import pandas as pd
 sys.path.insert(0, os.path.dirname(__file__))
 import biomotion as bm  # noqa: E402
 from biomotion.core._skeleton import TRANSLATION_VARIABLES, VARIABLES  # noqa: E402
-from biomotion.evaluation._validation import (_evaluated, _folds, _least_squares,  # noqa: E402
-                                              _numeric_inputs, _score)
+from biomotion.evaluation._validation import (MOVING_SD_DEG, _evaluated, _folds,  # noqa: E402
+                                              _least_squares, _numeric_inputs, _score)
 from biomotion.model._mixed_cycles import inputs_from_meta  # noqa: E402
 
 _IS_T = np.isin(VARIABLES, TRANSLATION_VARIABLES)
@@ -63,9 +65,9 @@ def least_squares(train, meta):
     return _ls(train, meta)
 
 
-def _generator(**params):
+def _generator(preset, **params):
     def predict(train, meta):
-        gen = bm.BioMotionGenerator(**params).fit(train)
+        gen = bm.BioMotionGenerator.from_preset(preset, **params).fit(train)
         cols = ["sex", "height_m", "weight_kg", "speed_m_s"] + (["age"] if "age" in gen.factors_
                                                                  else [])
         return gen.predict(meta[cols])
@@ -138,9 +140,10 @@ def registered(train, meta):
 BASELINES = {"mean_cycle": mean_cycle, "least_squares_speed": least_squares_speed,
              "least_squares": least_squares}
 CANDIDATES = {
-    "paper": _generator(pa_iterations=1000),
-    "paper_subject_cv": _generator(pa_iterations=1000, pls_cv="subject", select_inputs=True),
+    "paper": _generator("paper"),
+    "paper_subject_cv": _generator("paper", pls_cv="subject", select_inputs=True),
     "mixed_linear": _mixed(degrees=(1,), symmetry=False),
+    "mixed_symmetric": _mixed(degrees=(1,)),
     "mixed": _mixed(),
     "pcs_by_cv": pcs_by_cv,
     "registered": registered,
@@ -160,6 +163,7 @@ def evaluate(obs, models):
     """Leave-one-runner-out predictions of every model, scored; the mixed model's band coverage."""
     folds = _folds(obs, "loso")
     keep, _ = _evaluated(obs, obs)
+    moving = keep & ~_IS_T & (obs.W.std(axis=(0, 1)) >= MOVING_SD_DEG)
     preds = {m: np.zeros(obs.W.shape) for m in models}
     fold_of = np.zeros(len(obs), int)
     inside, seconds = [], {m: 0.0 for m in models}
@@ -177,32 +181,28 @@ def evaluate(obs, models):
         fold_of[te] = i
     rows = []
     for name in models:
-        po, pc = _score(name, obs.W, preds[name], obs.meta, fold_of, keep)
+        po, pc = _score(name, obs.W, preds[name], obs.meta, fold_of, keep, moving)
         a = pc[pc["kind"] == "angle"]
-        rows.append({"model": name, "sem": a["sem"].mean(),
-                     "sem_moving": a.loc[a["pooled_sd"] >= 1, "sem"].mean(),
-                     "rmse": a["rmse"].mean(), "icc_curve": a["icc"].mean(),
+        m = a[a["moving"]]
+        rows.append({"model": name, "sem_moving": m["sem"].mean(), "sem_all": a["sem"].mean(),
+                     "rmse_moving": m["rmse"].mean(), "icc_curve": m["icc"].mean(),
                      "icc_observation": po["icc"].mean(), "seconds": seconds[name]})
     table = pd.DataFrame(rows).set_index("model")
-    table["vs_mean_cycle"] = table["sem"] / table.loc["mean_cycle", "sem"]
-    table["vs_least_squares_speed"] = table["sem"] / table.loc["least_squares_speed", "sem"]
+    for b in BASELINES:
+        table[f"vs_{b}"] = table["sem_moving"] / table.loc[b, "sem_moving"]
     coverage = float(np.concatenate(inside).mean()) if inside else float("nan")
     return table, coverage
 
 
 def _cohort(name):
-    if name == "hamner2013-forceplate":
-        import _hamner_fp
-
-        return _hamner_fp.load(cut="force")
     obs, _ = bm.load_observations(name)
     return obs
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cohorts", nargs="+", default=["hamner2013", "hamner2013-forceplate",
-                                                         "simulated-lab", "bmc-ric"])
+    parser.add_argument("--cohorts", nargs="+", default=["hamner2013", "simulated-lab",
+                                                         "bmc-ric"])
     parser.add_argument("--json", action="store_true", help="JSON on stdout, no tables")
     parser.add_argument("-o", "--output", help="also write the JSON report here")
     args = parser.parse_args(argv)
@@ -213,7 +213,8 @@ def main(argv=None):
         obs = _cohort(name)
         models = dict(BASELINES)
         for key, fn in CANDIDATES.items():
-            if key == "registered" and not set(LANDMARKS) <= set(obs.meta.columns):
+            if key == "registered" and not np.isfinite(
+                    obs.meta.reindex(columns=list(LANDMARKS)).to_numpy(float)).all():
                 continue
             models[key] = fn
         table, coverage = evaluate(obs, models)
