@@ -248,7 +248,7 @@ def test_validation_runs_at_once_and_on_every_setting_change():
     assert at.radio(key="val_protocol").value == "loso"  # leave one runner out by default
     assert "leave-one-subject-out" in at.code[0].value
     stats = pd.read_csv(io.StringIO(download("validation_stats.csv")))
-    assert len(stats["model"].unique()) == 3  # the generator and two baselines
+    assert len(stats["model"].unique()) == 4  # the generator and three baselines
     worst = pd.read_csv(io.StringIO(download("worst_predicted.csv")))
     assert worst["rmse_deg"].is_monotonic_decreasing and (worst["rmse_deg"] > 0).all()
     beside = " ".join(i.value for i in at.info)

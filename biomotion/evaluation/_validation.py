@@ -535,6 +535,8 @@ _METRICS = (
      "obs", "icc_consistency", None),
     *((f"rmse_deg_{g}", f"RMSE per curve, {g}, moving angles, deg", "curve", "rmse", f"group:{g}")
       for g in JOINT_GROUPS),
+    *((f"sem_deg_{g}", f"SEM per curve, {g}, moving angles, deg", "curve", "sem", f"group:{g}")
+      for g in JOINT_GROUPS),
     ("sem_per_curve_deg_flat", "SEM per curve, flat angles, deg (apart: small whatever the "
      "error)", "curve", "sem", "flat"),
     ("rmse_per_curve_deg_flat", "RMSE per curve, flat angles, deg", "curve", "rmse", "flat"),
@@ -767,6 +769,11 @@ class ValidationResults:
         for model in self.models:
             lines.append(f"  {self.labels[model]:{width}}" + "".join(
                 cell(f"rmse_deg_{g}", model) for g in JOINT_GROUPS))
+        lines += ["", "SEM per joint group, moving angles, deg (mean per curve)",
+                  f"  {'':{width}}" + "".join(f"{g:>10}" for g in JOINT_GROUPS)]
+        for model in self.models:
+            lines.append(f"  {self.labels[model]:{width}}" + "".join(
+                cell(f"sem_deg_{g}", model) for g in JOINT_GROUPS))
         cov = self.band_coverage
         if len(cov):
             groups = ["all", "moving", *JOINT_GROUPS]
