@@ -391,7 +391,7 @@ class BioMotionGenerator:
             if self.regression != "mixed":
                 raise ValueError("pooled cohorts need regression='mixed' (the 'mixed' preset): "
                                  "the paper's PLS has no way to honour each cohort's variables")
-            pooled, obs = obs, _reference_cohort(obs)
+            pooled, obs = obs, obs.reference()
             _gram = None
         if not isinstance(obs, Observations):
             raise TypeError(f"obs is a {type(obs).__name__}; expected biomotion.Observations")
@@ -977,12 +977,3 @@ class BioMotionGenerator:
         else:
             lines.append("  prediction band: none (too few runners to cross-validate)")
         return lines
-
-
-def _reference_cohort(pooled) -> Observations:
-    """The first cohort of a :class:`PooledCohorts` as Observations (unmeasured cells 0)."""
-    rows = pooled.cohort == 0
-    observed = pooled.cohort_mask(pooled.names[0])
-    meta = pooled.meta[rows].reset_index(drop=True)
-    meta["subject"] = meta["subject"].str.split(":", n=1).str[1]
-    return Observations(np.nan_to_num(pooled.W[rows]), meta.drop(columns="cohort"), observed)

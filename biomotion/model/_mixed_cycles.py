@@ -125,15 +125,12 @@ class MixedCycleModel:
             self._fit_arrays(obs.W, obs.meta.reset_index(drop=True), rows_observed,
                              np.zeros(len(obs), int), ("",))
         elif isinstance(obs, PooledCohorts):
-            cohort, ref = obs.cohort, obs.cohort == 0
+            cohort = obs.cohort
+            X = inputs_from_meta(obs.meta) if inputs is None else inputs
             # the reference cohort alone (mean runner, linear speed effect) sets the levels
-            alone = MixedCycleModel(penalties=(np.inf,), degrees=(1,), symmetry=False)
-            alone._inputs = None if inputs is None else inputs[ref]
-            alone._fit_arrays(np.nan_to_num(obs.W[ref]), obs.meta[ref].reset_index(drop=True),
-                              obs.observed[ref], np.zeros(int(ref.sum()), int), obs.names[:1])
-            rows = {name: np.flatnonzero(cohort == c) for c, name in enumerate(obs.names)}
-            offsets = obs.level_offsets(lambda m: alone.predict(
-                m if inputs is None else inputs[rows[m["cohort"].iloc[0]]]))
+            alone = MixedCycleModel(penalties=(np.inf,), degrees=(1,), symmetry=False).fit(
+                obs.reference(), inputs=X[cohort == 0])
+            offsets = obs.level_offsets(lambda rows: alone.predict(X[rows]))
             W = np.nan_to_num(obs.W) - offsets[cohort][:, None, :]
             self._fit_arrays(W, obs.meta, obs.observed, cohort, obs.names)
             self.offsets_ = offsets

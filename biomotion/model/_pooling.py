@@ -62,13 +62,21 @@ class PooledCohorts:
         """Variables cohort ``name`` measured, shape (72,)."""
         return self.observed[self.cohort == self.names.index(name)][0]
 
+    def reference(self) -> Observations:
+        """The first (reference) cohort alone, as it was given (unmeasured cells 0)."""
+        rows = self.cohort == 0
+        meta = self.meta[rows].reset_index(drop=True).drop(columns="cohort")
+        meta["subject"] = meta["subject"].str.split(":", n=1).str[1]
+        return Observations(np.nan_to_num(self.W[rows]), meta, self.cohort_mask(self.names[0]))
+
     def level_offsets(self, predict_reference) -> np.ndarray:
         """Each cohort's level minus the reference's, per variable, shape (n_cohorts, 72).
 
         Parameters
         ----------
-        predict_reference : callable(meta) -> ndarray (m, N, 72)
-            A model fitted on the reference cohort alone.
+        predict_reference : callable(rows) -> ndarray (m, N, 72)
+            Predictions of a model fitted on the reference cohort alone for
+            the pooled rows at integer positions ``rows``.
 
         Only variables measured by both the cohort and the reference get an
         offset; the others are 0 (nothing to align them with).
@@ -76,9 +84,9 @@ class PooledCohorts:
         out = np.zeros((len(self.names), N_VARIABLES))
         ref = self.cohort_mask(self.names[0])
         for c, name in enumerate(self.names[1:], start=1):
-            rows = self.cohort == c
+            rows = np.flatnonzero(self.cohort == c)
             both = ref & self.cohort_mask(name)
-            diff = self.W[rows][..., both] - predict_reference(self.meta[rows])[..., both]
+            diff = self.W[rows][..., both] - predict_reference(rows)[..., both]
             out[c, both] = diff.mean(axis=(0, 1))
         return out
 
