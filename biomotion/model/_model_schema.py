@@ -41,7 +41,8 @@ ARRAYS: dict[str, tuple] = {
 }
 #: Arrays added in format 2 (the PCA's column scale; the runner-level gender table has
 #: one array per column named in ``gender_table_columns``, checked in expected_arrays).
-ARRAYS_V2: dict[str, tuple] = {"pca_scale": ("N", N_VARIABLES)}
+ARRAYS_V2: dict[str, tuple] = {"pca_scale": ("N", N_VARIABLES), "contact_coef": (6, 2),
+                               "contact_intercept": (2,)}
 #: Columns of the gender table (``ScoreRegression.gender_table_``).
 GENDER_TABLE_COLUMNS = ("component", "b", "F_trial", "df_trial", "p_trial", "n_runners",
                         "b_runner", "F_runner", "df_runner", "p_runner", "runner_icc",
@@ -62,7 +63,8 @@ PARALLEL_ARRAYS: dict[str, tuple] = {"pa_observed": ("e",), "pa_random": ("L",),
                                      "pa_random_mean": ("L",)}
 #: Arrays every synthesis uses: they must be finite (others may hold NaN, e.g. p-values).
 _SYNTHESIS = ("V", "w0", "affine_coef", "affine_intercept", "duration_coef", "B", "x_mean",
-              "intercept", "a", "b", "quadratic_coef", "cohort_offsets", "band_half_width")
+              "intercept", "a", "b", "contact_coef", "contact_intercept", "quadratic_coef",
+              "cohort_offsets", "band_half_width")
 _DIMENSIONS = {"k": MAX_COMPONENTS, "d": MAX_OBSERVATIONS, "c": len(FACTORS) - 1, "m": 256,
                "t": 4 * MAX_COMPONENTS + 8, "e": MAX_OBSERVATIONS, "L": MAX_OBSERVATIONS,
                "g": MAX_COMPONENTS, "C": MAX_COHORTS, "W": MAX_COHORTS}
@@ -75,7 +77,7 @@ PARAMETERS_V3 = ("regression", "band_level")
 _TOP = ("format", "format_version", "parameters", "factors", "notices", "input_ranges",
         "variables", "n_samples", "n_observations", "total_variance", "duration_intercept",
         "duration_r2", "regression", "anova_terms", "parallel")
-_TOP_V2 = ("gender_table_columns",)
+_TOP_V2 = ("gender_table_columns", "contact_source", "contact_n_fitted")
 _TOP_V3 = ("mixed",)
 _CHOICE_KEYS = ("cohorts", "n_variables", "degree", "symmetric", "penalty", "n_runners", "cv")
 _BAND_KEYS = ("cohort", "level", "multiplier", "n_residuals", "n_runners")
@@ -172,6 +174,8 @@ def check_meta(meta, source: str, format_name: str, format_version: int) -> dict
             c.fail("parameters.pls_scale", p["pls_scale"], "true or false")
         c.strings("gender_table_columns", meta["gender_table_columns"],
                   len(GENDER_TABLE_COLUMNS), 32, GENDER_TABLE_COLUMNS)
+        c.strings("contact_source", [meta["contact_source"]], 1, 200)
+        c.integer("contact_n_fitted", meta["contact_n_fitted"], 0, MAX_OBSERVATIONS)
     if p["n_components"] != "parallel":
         c.integer("parameters.n_components", p["n_components"], 1, MAX_COMPONENTS)
     c.integer("parameters.pa_iterations", p["pa_iterations"], 1, MAX_PA_ITERATIONS)
