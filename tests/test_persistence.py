@@ -161,13 +161,13 @@ def test_model_written_before_the_statistical_choices_loads_as_fitted(gen, tmp_p
     path = tmp_path / "old.npz"
     save_generator(gen, path)
     with np.load(path, allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files if k != "pca_scale"
+        arrays = {k: z[k] for k in z.files if k not in ("pca_scale", "quadratic_coef")
                   and not k.startswith(("gender_table_", "contact_"))}
     meta = json.loads(str(arrays["meta"]))
     meta["format_version"] = 1
-    for key in ("pa_null", "gender_test", "pls_scale"):
+    for key in ("pa_null", "gender_test", "pls_scale", "regression", "band_level"):
         del meta["parameters"][key]
-    for key in ("gender_table_columns", "contact_source", "contact_n_fitted"):
+    for key in ("gender_table_columns", "contact_source", "contact_n_fitted", "mixed"):
         del meta[key]
     for key in ("gender_test", "scale"):
         del meta["regression"][key]

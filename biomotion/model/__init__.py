@@ -1,8 +1,12 @@
 """Steps 4-5 and synthesis: PCA of W, Horn's parallel analysis, PLS with the gender model, the generator, model files.
 
+Beyond the paper: the mixed model (speed effects within runners, runner inputs
+shrunk), bilateral symmetry, prediction bands, and pooled cohorts.
+
 Public names are re-exported here and by :mod:`biomotion`."""
 
-from . import _pca, _parallel, _regression, _presets, _contact, _rom, _generator, _persistence
+from . import (_pca, _parallel, _regression, _presets, _contact, _rom, _generator,
+               _persistence, _mixed, _symmetry, _masked_pca, _bands, _pooling, _mixed_cycles)
 from ._pca import *  # noqa: F401,F403
 from ._parallel import *  # noqa: F401,F403
 from ._regression import *  # noqa: F401,F403
@@ -11,7 +15,13 @@ from ._contact import *  # noqa: F401,F403
 from ._rom import *  # noqa: F401,F403
 from ._generator import *  # noqa: F401,F403
 from ._persistence import *  # noqa: F401,F403
+from ._mixed import *  # noqa: F401,F403
+from ._symmetry import *  # noqa: F401,F403
+from ._masked_pca import *  # noqa: F401,F403
+from ._bands import *  # noqa: F401,F403
+from ._pooling import *  # noqa: F401,F403
+from ._mixed_cycles import *  # noqa: F401,F403
 
-__all__ = sorted(name for module in (_pca, _parallel, _regression, _presets, _contact, _rom,
-                                     _generator, _persistence)
-                 for name in module.__all__)
+_MODULES = (_pca, _parallel, _regression, _presets, _contact, _rom, _generator, _persistence,
+            _mixed, _symmetry, _masked_pca, _bands, _pooling, _mixed_cycles)
+__all__ = sorted(name for module in _MODULES for name in module.__all__)
