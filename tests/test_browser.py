@@ -117,9 +117,13 @@ class Student:
         self.page, self.log, self.folders, self.step = page, log, folders, 0
         self.cohort = "simulated-lab"
 
-    def settle(self, title: str, what: str, charts: bool | None = None) -> dict:
+    def settle(self, title: str, what: str, charts: bool | None = None,
+               expect: str = "") -> dict:
         """Wait until the page shows ``title`` (and charts, by default on the pages in
-        CHARTS) and the script has finished; check; screenshot."""
+        CHARTS, and the text ``expect``) and the script has finished; check; screenshot.
+
+        ``expect`` is for a step whose rerun may start late on a busy machine: the old
+        page, finished, would otherwise pass for the new one."""
         charts = title in CHARTS if charts is None else charts
         deadline = time.monotonic() + TIMEOUT_S
         state, stable = {}, 0
@@ -127,7 +131,7 @@ class Student:
         while time.monotonic() < deadline:
             state = self.page.evaluate(STATE_JS)
             done = (title in state["title"] and not state["running"] and not state["loading"]
-                    and (state["charts"] > 0 or not charts))
+                    and (state["charts"] > 0 or not charts) and expect in state["text"])
             stable = stable + 1 if done else 0
             if stable >= 3 or state["exceptions"] or state["errors"]:
                 break
@@ -200,13 +204,13 @@ def journey_pass(student: Student, tmp_path: Path, n: int) -> None:
             student.nudge_slider("PC1 (SD)", 5, title)
         elif title == "Parallel analysis":
             p.get_by_role("button", name="Run", exact=True).click()
-            state = student.settle(title, f"{title} run")
+            state = student.settle(title, f"{title} run", expect="Components retained")
             assert "Components retained" in state["text"]
         elif title == "Validation":
             assert "leave-one-subject-out" in state["text"]
             if n == 1:
                 p.get_by_text("Leave one observation out (the paper)").click()
-                state = student.settle(title, f"{title} loo")
+                state = student.settle(title, f"{title} loo", expect="leave-one-out")
                 assert "leave-one-out" in state["text"]
         elif title == "Generator":
             student.shoot_chart("generator runner")
@@ -219,7 +223,7 @@ def journey_pass(student: Student, tmp_path: Path, n: int) -> None:
             assert bvh.frame_count > 10 and len(bvh.joint_names) == 23
         elif title == "Real or synthetic?":
             p.get_by_role("button", name="A is real").click()
-            state = student.settle(title, f"{title} guess")
+            state = student.settle(title, f"{title} guess", expect="was the measured stride")
             assert "was the measured stride" in state["text"]
             p.get_by_role("button", name="Next pair").click()
             student.settle(title, f"{title} next pair")
