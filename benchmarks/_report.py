@@ -1,8 +1,27 @@
-"""Shared output of the benchmark scripts: the JSON report, printed and optionally saved."""
+"""Shared parts of the benchmark scripts: the Hamner force-plate arguments and the JSON
+report, printed and optionally saved."""
 
 from __future__ import annotations
 
+import argparse
 import json
+from pathlib import Path
+
+
+def hamner_arguments(description: str, argv=None) -> argparse.Namespace | None:
+    """``--hamner FOLDER`` (default: the shared Hamner & Delp data) and ``--json PATH``;
+    None, after saying so, when the folder has no force plates (``grf/``) to measure by."""
+    from biomotion.datasets._paths import shared_datasets
+
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--hamner", type=Path,
+                        default=shared_datasets() / "hamner2013-running")
+    parser.add_argument("--json", type=Path, help="also write the summary JSON here")
+    args = parser.parse_args(argv)
+    if not (args.hamner / "grf").is_dir():
+        print(f"{args.hamner / 'grf'} not found: no force plates, nothing to measure")
+        return None
+    return args
 
 
 def emit_json(result: dict, path=None) -> str:

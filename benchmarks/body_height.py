@@ -19,7 +19,6 @@ Usage (from the repository root, about 30 s; needs ../shared/datasets/hamner2013
 
 from __future__ import annotations
 
-import argparse
 import sys
 import tempfile
 import warnings
@@ -28,9 +27,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[1]
 
-from _report import emit_json  # noqa: E402  (benchmarks/, beside this script)
+from _report import emit_json, hamner_arguments  # noqa: E402  (benchmarks/, beside this script)
 import biomotion as bm  # noqa: E402
 from biomotion.core._skeleton import SEGMENTS  # noqa: E402
 
@@ -99,13 +97,8 @@ def written() -> pd.DataFrame:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--hamner", type=Path,
-                        default=ROOT.parent / "shared" / "datasets" / "hamner2013-running")
-    parser.add_argument("--json", type=Path, help="also write the summary JSON here")
-    args = parser.parse_args(argv)
-    if not (args.hamner / "grf").is_dir():
-        print(f"{args.hamner} not found: nothing to measure")
+    args = hamner_arguments(__doc__.splitlines()[0], argv)
+    if args is None:
         return 1
     a = imported(args.hamner)
     b = written()

@@ -23,16 +23,14 @@ reported and skipped.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[1]
 
-from _report import emit_json  # noqa: E402  (benchmarks/, beside this script)
+from _report import emit_json, hamner_arguments  # noqa: E402  (benchmarks/, beside this script)
 import biomotion as bm  # noqa: E402
 
 FRACTIONS = np.round(np.arange(0.30, 0.701, 0.05), 2)
@@ -105,13 +103,8 @@ def loro(df: pd.DataFrame, event: str, prefix: str, grid) -> tuple[dict, pd.Data
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--hamner", type=Path,
-                        default=ROOT.parent / "shared" / "datasets" / "hamner2013-running")
-    parser.add_argument("--json", type=Path, help="also write the summary JSON here")
-    args = parser.parse_args(argv)
-    if not (args.hamner / "grf").is_dir():
-        print(f"{args.hamner / 'grf'} not found: no force plates, nothing to measure")
+    args = hamner_arguments(__doc__.splitlines()[0], argv)
+    if args is None:
         return 1
     df, skipped = collect(args.hamner)
     methods = df[df.variant.isin(bm.STRIKE_METHODS)]
