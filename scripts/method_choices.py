@@ -255,6 +255,10 @@ def headline() -> None:
 
 
 if __name__ == "__main__":
+    commands = {"pa": parallel_counts, "gender": gender, "choices": choices,
+                "headline": headline, "stride": stride}
     what = sys.argv[1] if len(sys.argv) > 1 else "headline"
-    {"pa": parallel_counts, "gender": gender, "choices": choices,
-     "headline": headline, "stride": stride}[what]()
+    if what not in commands or len(sys.argv) > 2:
+        sys.exit(f"usage: python scripts/method_choices.py [{'|'.join(commands)}]; "
+                 f"got {' '.join(sys.argv[1:])!r}\n{__doc__}")
+    commands[what]()
