@@ -46,6 +46,8 @@ variable_label = lru_cache(maxsize=None)(_names.variable_label)
 
 _PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
             "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")
+#: Fill of a band around the first curve of ``fig_cycle_with_spread`` (its colour, faint).
+_BAND_FILL = "rgba(31,119,180,0.22)"
 # Leaf segments whose end sites (head top, finger tips, toe tips) are drawn.
 _LEAVES = ("Head", "RightHand", "LeftHand", "RightToe", "LeftToe")
 
@@ -711,7 +713,9 @@ def _domain(lo: float, hi: float) -> list[float]:
 def fig_cycle_with_spread(values: np.ndarray, variables: Sequence[str],
                           mean: np.ndarray | None = None, sd: np.ndarray | None = None,
                           k_sd: float = 1.0, name: str = "generated",
-                          others: dict | None = None, n_cols: int = 2) -> go.Figure:
+                          others: dict | None = None, n_cols: int = 2,
+                          band: tuple[np.ndarray, np.ndarray] | None = None,
+                          band_name: str = "prediction band") -> go.Figure:
     """Joint curves of one cycle over the cohort's mean +- k SD band, one panel per variable.
 
     Parameters
@@ -724,6 +728,10 @@ def fig_cycle_with_spread(values: np.ndarray, variables: Sequence[str],
         The cohort's mean and SD per sample (N' may differ from N).
     others : dict of str to ndarray (N, 72), optional
         More curves to draw (e.g. the measured cycle beside the predicted one).
+    band : (lower, upper), each ndarray (N, 72), optional
+        A band around the cycle (e.g. ``(Cycle.lower, Cycle.upper)``, the
+        prediction band), shaded in the cycle's colour; named ``band_name``
+        in the legend.
 
     Returns
     -------
@@ -771,6 +779,15 @@ def fig_cycle_with_spread(values: np.ndarray, variables: Sequence[str],
                            "line": {"color": "#777", "dash": "dot", "width": 1},
                            "name": "cohort mean", "legendgroup": "mean", "showlegend": i == 0,
                            **axes})
+        if band is not None:
+            lo, hi = (np.asarray(b, float)[:, j] for b in band)
+            x = np.append(_phase(len(lo)), 100.0)
+            traces.append({"type": "scatter", "x": np.concatenate([x, x[::-1]]),
+                           "y": np.concatenate([np.append(hi, hi[0]),
+                                                np.append(lo, lo[0])[::-1]]),
+                           "fill": "toself", "fillcolor": _BAND_FILL, "line": {"width": 0},
+                           "hoverinfo": "skip", "name": band_name,
+                           "legendgroup": "prediction band", "showlegend": i == 0, **axes})
         for k, (label, arr) in enumerate(series.items()):
             x = np.append(_phase(len(arr)), 100.0)
             traces.append({"type": "scatter", "mode": "lines", "x": x,

@@ -260,6 +260,24 @@ def test_cycle_with_spread_band(obs):
         bm.fig_cycle_with_spread(obs.W[0], [])
 
 
+def test_cycle_with_spread_draws_a_prediction_band(obs):
+    """Issue 11: the band (lower, upper) shaded around the cycle, named in the legend once."""
+    values = obs.W[0]
+    lower, upper = values - 2.0, values + np.linspace(1, 3, N)[:, None]
+    variables = ["RightLowerLeg.z", "Pelvis.ty"]
+    fig = validated(bm.fig_cycle_with_spread(values, variables, band=(lower, upper),
+                                             band_name="90 % band"))
+    bands = [t for t in fig.data if t.name == "90 % band"]
+    assert [t.xaxis for t in bands] == ["x", "x2"]
+    assert [t.showlegend for t in bands] == [True, False]
+    j = bm.variable_index("Pelvis.ty")
+    y = arr(bands[1].y)
+    assert_allclose(y[:N], upper[:, j])  # the upper edge forward, then the lower edge back
+    assert_allclose(y[N + 1:][::-1][:N], lower[:, j])
+    assert not [t for t in validated(bm.fig_cycle_with_spread(values, variables)).data
+                if t.fill == "toself"]
+
+
 def test_public_names_exported():
     for name in _plots.__all__:
         assert getattr(bm, name) is getattr(_plots, name)
