@@ -401,3 +401,12 @@ def test_unscaled_pls_and_the_gender_table(cohort):
     for column in ("p_trial", "p_runner", "p_mixed", "runner_icc", "in_model"):
         assert column in table
     assert (table.n_runners == 12).all() and (table.df_runner == 10).all()
+
+
+def test_cycle_contact_time_is_a_number():
+    """A merge dropped ``@property`` from ``Cycle.contact_time_s`` (the app's Generator
+    page then raised on ``1000 * cycle.contact_time_s``)."""
+    cycle = Cycle(values=np.zeros((50, 72)), stride_duration_s=0.7,
+                  inputs={"height_m": 1.75, "speed_m_s": 3.5}, observed=np.ones(72, bool))
+    assert isinstance(cycle.contact_time_s, float)
+    assert cycle.contact_time_s == pytest.approx(cycle.contact_phases().right_toe_off * 0.7)

@@ -154,6 +154,8 @@ class Cycle:
     def upper(self) -> np.ndarray | None:
         """Upper edge of the prediction band, shape (N, 72) (None without a band)."""
         return None if self.band is None else self.values + self.band
+
+    @property
     def contact_time_s(self) -> float:
         """Right foot's contact time (s) of the motion made from this cycle."""
         return self.contact_phases().right_toe_off * self.stride_duration_s
