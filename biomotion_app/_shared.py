@@ -41,11 +41,17 @@ COHORT_KEY = "cohort"
 PA_KEY = "model_pa_iterations"
 SEED_KEY = "model_seed"
 PRESET_KEY = "model_preset"
-#: Generator presets (``bm.PRESETS``) every page can fit and validate at once; the
-#: others (e.g. ``"matched"``, whose parallel-analysis null is simulated again in
-#: every validation fold: minutes) are validated on request only (Validation page).
-INTERACTIVE_PRESETS = ("default", "paper")
-DEFAULT_PRESET = "default"
+#: Generator presets (``bm.PRESETS``) the sidebar offers, every page can fit, and the
+#: Validation page validates at once under leave-one-runner-out; the others (e.g.
+#: ``"matched"``, whose parallel-analysis null is simulated again in every validation
+#: fold: minutes) are validated on request only.
+INTERACTIVE_PRESETS = ("mixed", "default", "paper")
+#: The app's model: the library's default, the best under leave-one-runner-out
+#: (``bm.DEFAULT_PRESET``, the ``mixed`` preset; docs/validation.md).
+DEFAULT_PRESET = bm.DEFAULT_PRESET
+#: The paper's method, which the step-by-step pages (PCA, parallel analysis,
+#: regression) explain; shown there when the model in use has no PLS step.
+PAPER_PRESET = "paper"
 
 
 # --------------------------------------------------------------------------- cohorts
@@ -95,10 +101,12 @@ def sidebar() -> None:
         with st.expander("Model settings"):
             st.selectbox("Method (preset)", INTERACTIVE_PRESETS, key=PRESET_KEY,
                          format_func=preset_label,
-                         help="paper: the published method (gender terms where the "
-                              "trial-level ANOVA of Table 2 is significant); default: the "
-                              "same, with gender terms only where a runner-level test finds "
-                              "them. Used by every page.")
+                         help="mixed: beyond the paper, the best on runners the model never "
+                              "saw (speed effects within runners, body inputs shrunk), with a "
+                              "90 % prediction band; paper: the published method (PCA + PLS, "
+                              "gender terms where the trial-level ANOVA of Table 2 is "
+                              "significant); default: the paper's method with gender terms "
+                              "only where a runner-level test finds them. Used by every page.")
             st.number_input("Parallel-analysis iterations", min_value=10, max_value=5000,
                             value=DEFAULT_PA_ITERATIONS, step=10, key=PA_KEY,
                             help="Random data sets used to choose the number of PCs.")
@@ -113,7 +121,9 @@ def source() -> str:
 
 def preset_label(name: str) -> str:
     """How a preset reads in a widget."""
-    return {"paper": "paper (as published)", "default": "default (runner-level gender test)",
+    return {"mixed": "mixed (best on new runners, with a 90 % band)",
+            "paper": "paper (the published method, as published)",
+            "default": "default (the paper's method, runner-level gender test)",
             "matched": "matched (parallel-analysis null with the data's variances)"
             }.get(name, name)
 
@@ -205,6 +215,19 @@ def current_generator():
     return generator(source(), N_SAMPLES, *model_settings())
 
 
+def step_by_step_settings() -> tuple[tuple[str, int, int], str]:
+    """The model settings a page that explains the paper's step 5 (PLS per PC, the gender
+    model) shows, and a one-line note when they are not the sidebar's: the model in use,
+    unless it has no PLS step (``regression="mixed"``), then the paper preset's fit with
+    the same iterations and seed."""
+    preset, pa, seed = model_settings()
+    if bm.preset_params(preset).get("regression", "pls") == "pls":
+        return (preset, pa, seed), ""
+    return (PAPER_PRESET, pa, seed), (
+        f"The model in use (*{preset}*) has no PLS step: this section shows the *paper* "
+        "preset's fit on the same cohort, the method as the paper explains it.")
+
+
 @st.cache_data(show_spinner="Fitting the mixed models (MixedLM per PC)...", max_entries=8)
 def mixed_gender_table(src: str, n_samples: int, preset: str, pa_iterations: int,
                        seed: int) -> pd.DataFrame:
@@ -277,6 +300,19 @@ def validation(src: str, n_samples: int, protocol: str, preset: str, pa_iteratio
                               generator_params=validation_params(preset, pa_iterations, seed),
                               progress=p),
         progress)
+
+
+def band_coverage(src: str, n_samples: int, preset: str, pa_iterations: int,
+                  seed: int) -> pd.Series | None:
+    """Measured coverage of the generator's prediction band on held-out runners, by
+    ``ValidationResults.band_coverage`` group (``all``, ``moving``, hip, ..., arms), from
+    the leave-one-runner-out validation of these settings; None when that validation has
+    not run on this server (nothing is computed here), empty when the model has no band."""
+    key = (src, n_samples, "loso", preset, pa_iterations, seed)
+    if not validation_done(*key):
+        return None
+    cov = validation(*key).band_coverage
+    return cov[cov["model"] == "generator"].set_index("group")["coverage"]
 
 
 @st.cache_data(show_spinner=False, max_entries=16)
@@ -375,18 +411,37 @@ def _variable_rows() -> dict[str, dict]:
     return {row["code"]: row for row in bm.variable_table().to_dict("records")}
 
 
+#: Suffixes of a prediction band's columns (``Cycle.to_frame``: ``code_lower``, ``code_upper``).
+BAND_EDGES = {"_lower": "lower", "_upper": "upper"}
+
+
+def _variable_of(column: str) -> tuple[str, str, str]:
+    """(variable code, sample, band edge) of a CSV column: ``code``, ``code@sample`` or
+    ``code_lower`` / ``code_upper``; the code is "" when the column is no variable's."""
+    code, _, sample = column.partition("@")
+    rows = _variable_rows()
+    if code not in rows:
+        for suffix, edge in BAND_EDGES.items():
+            if code.endswith(suffix) and code[:-len(suffix)] in rows:
+                return code[:-len(suffix)], sample, edge
+        return "", sample, ""
+    return code, sample, ""
+
+
 def data_dictionary(columns) -> pd.DataFrame | None:
-    """What each motion-variable column of a CSV means (``code`` or ``code@sample``),
-    from the library's name table; None when no column is a variable."""
+    """What each motion-variable column of a CSV means (``code``, ``code@sample``, or a
+    prediction band's edge ``code_lower`` / ``code_upper``), from the library's name
+    table; None when no column is a variable."""
     table = _variable_rows()
     rows = []
     for col in map(str, columns):
-        code, _, sample = col.partition("@")
-        if code in table:
+        code, sample, edge = _variable_of(col)
+        if code:
             row = table[code]
+            band = f"{edge} edge of the prediction band (Cycle.{edge})" if edge else ""
             rows.append({"column": col, "variable": code, "sample": sample,
-                         "name": row["name"], "unit": row["unit"],
-                         "positive": row["positive"], "note": row["note"]})
+                         "name": row["name"], "unit": row["unit"], "positive": row["positive"],
+                         "note": "; ".join(filter(None, (band, row["note"])))})
     if not rows:
         return None
     out = pd.DataFrame(rows)
@@ -395,8 +450,7 @@ def data_dictionary(columns) -> pd.DataFrame | None:
 
 def dictionary_button(columns, name: str, key: str) -> None:
     """A download of the data dictionary of a CSV's variable columns (if it has any)."""
-    rows = _variable_rows()
-    if not any(str(c).partition("@")[0] in rows for c in columns):
+    if not any(_variable_of(str(c))[0] for c in columns):
         return
     st.download_button("Data dictionary", data=lambda: bm.csv_text(data_dictionary(columns)),
                        file_name=f"{name}_dictionary.csv", mime="text/csv",

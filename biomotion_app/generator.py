@@ -10,6 +10,7 @@ import streamlit as st
 
 import biomotion as bm
 from biomotion_app import _shared as sh
+from biomotion_app._progress_cache import progress_bar
 
 #: Slider limits (wider than any cohort, so extrapolation can be tried and is flagged).
 LIMITS = {"age": (5.0, 90.0, 1.0), "height_m": (1.20, 2.20, 0.01),
@@ -111,8 +112,36 @@ def downloads(cycle) -> None:
         type="primary")
     st.download_button("Download cycle as CSV", data=lambda: bm.csv_text(cycle.to_frame()),
                        file_name="runner_cycle.csv", mime="text/csv", key="gen_csv",
-                       on_click="ignore")
-    sh.dictionary_button(["phase", *bm.VARIABLES], "runner_cycle", "gen_csv")  # to_frame's
+                       on_click="ignore",
+                       help="phase, the 72 variables" + (
+                           ", then each observed variable's prediction band (v_lower, "
+                           "v_upper)" if cycle.band is not None else ""))
+    sh.dictionary_button(csv_columns(cycle), "runner_cycle", "gen_csv")
+
+
+def csv_columns(cycle) -> list[str]:
+    """The columns of ``cycle.to_frame()`` (its CSV), without building the frame."""
+    band = ([f"{v}_{edge}" for v, seen in zip(bm.VARIABLES, cycle.observed) if seen
+             for edge in ("lower", "upper")] if cycle.band is not None else [])
+    return ["phase", *bm.VARIABLES, *band]
+
+
+def band_text(cycle, coverage) -> str:
+    """What the shaded band around the predicted curves is, with its measured coverage
+    (``sh.band_coverage``: None when not measured yet, empty when there is none)."""
+    if cycle.band is None:
+        return ("This model gives no prediction band (the paper's method predicts the "
+                "average runner only; the *mixed* preset has one).")
+    level = f"{100 * cycle.band_level:g} %"
+    text = (f"Shaded around the predicted curves: the **{level} prediction band from "
+            "leave-one-runner-out residuals**, how far a new runner with these inputs may lie "
+            "from the prediction, sample by sample")
+    if coverage is not None and "all" in coverage:
+        return (text + f"; it **covers {100 * coverage['all']:.1f} % of held-out runners' "
+                "samples** on this cohort (every scored angle, leave-one-runner-out "
+                "validation with these settings; per joint group on the *Validation* page).")
+    return (text + ". Its coverage of held-out runners is measured by the leave-one-runner-out "
+            "validation (*Validation* page, or the button below).")
 
 
 def rom_text(cycle) -> str:
@@ -185,10 +214,11 @@ def render() -> None:
         "height. Push the speed to 7.5 m/s and watch the range-of-motion note. Press *Random "
         "runner* for someone like the cohort.",
         "Outside the training range (the captions under the sliders) the model extrapolates "
-        "a straight line and warns you; past a joint's range of motion it shrinks the pose "
+        "its fitted trend and warns you; past a joint's range of motion it shrinks the pose "
         "instead. A greyed-out input is one this model does not use. The model predicts the "
-        "*average* runner for those inputs: real runners differ from it by their own style "
-        "(see *Validation*).")
+        "*average* runner for those inputs: real runners differ from it by their own style; "
+        "the shaded prediction band (the *mixed* model's) says by how much, and *Validation* "
+        "measures how often it holds.")
     src = sh.source()
     runner(src, sh.current_generator())
 
@@ -246,9 +276,34 @@ def runner(src: str, gen) -> None:
                                                              "weight_kg", "speed_m_s")}
                     others["as predicted, before the range-of-motion limit"] = \
                         gen.predict(asked)[0]
-            sh.show_figure(bm.fig_cycle_with_spread(cycle.values, variables, mean, sd,
-                                                    others=others),
-                           "runner_curves", "gen_curves_fig")
+            band = None if cycle.band is None else (cycle.lower, cycle.upper)
+            sh.show_figure(bm.fig_cycle_with_spread(
+                cycle.values, variables, mean, sd, others=others, band=band,
+                band_name=f"{100 * (cycle.band_level or 0):g} % prediction band"),
+                "runner_curves", "gen_curves_fig")
+        band_section(src, cycle)
+
+
+def measure_coverage(key: tuple) -> None:
+    """Button callback: run the leave-one-runner-out validation of ``key`` on the next run."""
+    st.session_state["gen_measure"] = key
+
+
+def band_section(src: str, cycle) -> None:
+    """The band's caption, with its coverage once the validation of these settings ran."""
+    preset, pa, seed = sh.model_settings()
+    key = (src, sh.N_SAMPLES, preset, pa, seed)
+    if cycle.band is not None and st.session_state.get("gen_measure") == key:
+        progress, done = progress_bar("Leave-one-runner-out validation")
+        sh.validation(src, sh.N_SAMPLES, "loso", preset, pa, seed, progress)
+        done()
+    coverage = sh.band_coverage(*key)
+    st.caption(band_text(cycle, coverage))
+    if cycle.band is not None and coverage is None:
+        st.button("Measure the band's coverage on held-out runners", key="gen_coverage",
+                  icon=":material/fact_check:", on_click=measure_coverage, args=(key,),
+                  help="Runs the leave-one-runner-out validation of this model (seconds; "
+                       "the Validation page then shows it at once)")
 
 
 def physics_section(cycle, written: bm.Motion) -> None:

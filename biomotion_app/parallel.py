@@ -50,8 +50,9 @@ def render() -> None:
         "Find where the observed curve crosses the random one: that is the count. Compare "
         "cohorts: a smaller cohort keeps fewer PCs.",
         "A setting that never moves the count is not a robustness check of the model, just of "
-        "the cut: the sentence below says whether the settings move it on this cohort. The "
-        "count also decides how many PCs the generator regresses on body and speed.")
+        "the cut: the sentence below says whether the settings move it on this cohort. In the "
+        "paper's method the count also decides how many PCs the generator regresses on body "
+        "and speed; the *mixed* model (the app's default) uses every PC.")
     src = sh.source()
     n_iter, q, seed = settings()
     grid = sh.parallel_sensitivity(src, sh.N_SAMPLES, seed)

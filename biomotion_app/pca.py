@@ -58,8 +58,14 @@ def render() -> None:
     src = sh.source()
     obs = sh.observations(src, sh.N_SAMPLES)[0]
     pca = sh.full_pca(src, sh.N_SAMPLES)
-    kept = sh.current_generator().n_components_
+    gen = sh.current_generator()
+    kept = gen.n_components_
     st.markdown(components_text(obs, pca, kept))
+    if gen.regression == "mixed":
+        st.caption(f"The model in use (*{sh.model_settings()[0]}*) predicts from every "
+                   "component, not only the kept ones (truncating did not help on runners it "
+                   "never saw): the cut shown is the paper's step 4, which its *paper* and "
+                   "*default* presets use.")
     sh.show_figure(bm.fig_explained_variance(pca.explained_variance_ratio_, n_retained=kept),
                    "explained_variance", "pca_ev")
     body = {"stride_s": float(sh.stride_seconds(obs.meta).mean()),

@@ -61,8 +61,20 @@ def input_effects(gen, ref: dict, variable: str) -> tuple[dict, pd.DataFrame]:
     return curves, table
 
 
+def linearity_text(gen) -> str:
+    """Whether an input change moves the curve the same from any runner."""
+    squared = [f for f, q in zip(bm.FACTORS, gen.quadratic_coef_) if np.any(q != 0)]
+    if not squared:
+        return "The model is linear, so the same change holds for any runner."
+    names = ", ".join(n.split("_")[0] for n in squared)
+    return (f"The model is linear in every input but {names}, whose effect its "
+            "cross-validation made quadratic: that change depends on where it starts "
+            "(try another runner on the Generator); the others hold for any runner.")
+
+
 def effects_section(gen, meta: pd.DataFrame) -> None:
-    st.subheader("What B means, in degrees")
+    st.subheader("What the inputs mean, in degrees" if gen.regression == "mixed"
+                 else "What B means, in degrees")
     c1, c2 = st.columns([2, 3])
     variable = c1.selectbox("Variable", bm.VARIABLES, index=bm.VARIABLES.index("RightLowerLeg.z"),
                             key="reg_variable", format_func=sh.variable_option)
@@ -74,8 +86,7 @@ def effects_section(gen, meta: pd.DataFrame) -> None:
         f"everything else held at the cohort's median runner ({ref['sex']}, "
         f"{ref['height_m']:.2f} m, {ref['weight_kg']:.0f} kg, {ref['speed_m_s']:.2f} m/s). "
         f"The curve's extreme is {table.attrs['peak_value']:.1f} {unit} at "
-        f"{table.attrs['peak_pct']:.0f} % of the stride. The model is linear, so the same "
-        "change holds for any runner.")
+        f"{table.attrs['peak_pct']:.0f} % of the stride. " + linearity_text(gen))
     if not curves:
         st.info("This model uses none of the inputs (no PC kept): nothing moves the curve.")
         return
@@ -113,7 +124,8 @@ def gender_text(table: pd.DataFrame, gen, preset: str, n_obs: int, n_runners: in
             f"{TEST_NAMES.get(gen.gender_test, gen.gender_test)}: on {terms}.")
 
 
-def gender_section(gen, obs) -> None:
+def gender_section(gen, obs, settings: tuple[str, int, int]) -> None:
+    """The gender tests of ``gen``, the generator of ``settings`` (preset, iterations, seed)."""
     st.subheader("Gender: the paper's Table 2 beside a runner-level test")
     anova = gen.regression_.anova_table()
     if not len(anova):
@@ -125,9 +137,9 @@ def gender_section(gen, obs) -> None:
                                             "about a second")
     columns = list(GENDER_COLUMNS)
     if mixed:
-        table = sh.mixed_gender_table(sh.source(), sh.N_SAMPLES, *sh.model_settings())
+        table = sh.mixed_gender_table(sh.source(), sh.N_SAMPLES, *settings)
         columns.insert(4, "p_mixed")
-    st.markdown(gender_text(table, gen, sh.model_settings()[0], obs.n_observations,
+    st.markdown(gender_text(table, gen, settings[0], obs.n_observations,
                             obs.meta["subject"].nunique()))
     c1, c2 = st.columns(2)
     with c1:
@@ -154,41 +166,39 @@ def presets_note() -> None:
         sh.show_table(presets, "presets", "reg_presets")
 
 
-def render() -> None:
-    st.title("Regression")
-    sh.cohort_caption()
-    sh.guide(
-        "Each kept PC score is regressed by PLS on age, height, weight and speed (eq. 4), with "
-        "the number of PLS components chosen by leave-one-out R² (Fig. 3); a gender model on "
-        "the residuals (eq. 5) is kept where a test finds gender: the paper's trial-level "
-        "ANOVA (Table 2) or, by default, a runner-level test. Below, what the coefficients "
-        "mean in degrees of a joint.",
-        "Pick the right knee: how many degrees of flexion do 10 cm of height or 1 m/s of speed "
-        "add at its extreme? Which PCs have an R² near 0, i.e. are individual style that body "
-        "and speed cannot predict? Compare the two gender tests, then switch the method to "
-        "*paper* in the sidebar and watch the gender terms appear.",
-        "B is in PC-score units per year, metre, kg or m/s: not readable alone, so read the "
-        "effects in degrees. The p-values are computed on the training data and over many "
-        "PCs at once (no correction); the trial-level ones also count a runner's repeated "
-        "strides as independent: treat them as a screen, not a test.")
-    gen = sh.current_generator()
+def mixed_choice_table(gen) -> pd.DataFrame:
+    """What the mixed model's cross-validation chose, one row per block of variables."""
+    rows = [{"variables": m["n_variables"], "cohorts": " + ".join(m["cohorts"]) or "this one",
+             "runners": m["n_runners"], "chosen by": m["cv"],
+             "speed effect degree": m["degree"],
+             "bilateral symmetry": "yes" if m["symmetric"] else "no",
+             "runner inputs": ("dropped" if m["penalty"] is None
+                               else f"shrunk (ridge penalty {m['penalty']:g})")}
+            for m in gen.mixed_choice_]
+    return pd.DataFrame(rows)
+
+
+def mixed_section(gen) -> None:
+    """Step 5 of the model in use when it is the mixed model (no PLS, no gender ANOVA)."""
+    st.subheader("Step 5 of this model: the mixed model")
+    st.markdown(
+        "Beyond the paper: each sample of the cycle is regressed on the inputs with the "
+        "**speed effect estimated within runners** (each runner ran at several speeds) and "
+        "the **runner-level inputs** (height, weight, age, sex) **shrunk** towards zero, "
+        "since a few runners cannot pin them down. The penalty, the speed effect's degree "
+        "and bilateral symmetry are chosen by leave-one-runner-out cross-validation on this "
+        "cohort; the same residuals give the 90 % prediction band that the Generator draws.")
+    sh.show_table(mixed_choice_table(gen), "mixed_choice", "reg_mixed_choice")
+
+
+def pls_sections(gen, obs, settings: tuple[str, int, int]) -> None:
+    """The paper's step 5 on ``gen`` (a PLS generator): Fig. 3, Table 2, the coefficients."""
     reg = gen.regression_
     k = gen.n_components_
-    presets_note()
-    st.write(f"The generator keeps **{k}** PC(s) (parallel analysis).")
-    for notice in gen.notices_:
-        st.info(notice)
-    st.code(gen.summary(), language=None)
-    if k == 0:
-        st.warning("No component retained: the model is the mean cycle, there is nothing "
-                   "to regress.")
-        return
-    obs = sh.observations(sh.source(), sh.N_SAMPLES)[0]
-    effects_section(gen, obs.meta)
     st.subheader("Leave-one-out R² per PC (paper's Fig. 3)")
     sh.show_figure(bm.fig_r2_curves(reg.r2_curves_, reg.n_pls_components_), "r2_curves",
                    "reg_r2")
-    gender_section(gen, obs)
+    gender_section(gen, obs, settings)
     st.subheader("Coefficients")
     names = [f for f in bm.CONTINUOUS_INPUTS if f in gen.factors_]
     pcs = [f"PC{j + 1}" for j in range(k)]
@@ -203,6 +213,48 @@ def render() -> None:
                "p-value of the test that decides it). The effects above carry them into "
                "degrees.")
     sh.show_table(coef, "coefficients", "reg_coef", index=True)
+
+
+def render() -> None:
+    st.title("Regression")
+    sh.cohort_caption()
+    sh.guide(
+        "The paper's step 5: each kept PC score is regressed by PLS on age, height, weight "
+        "and speed (eq. 4), with the number of PLS components chosen by leave-one-out R² "
+        "(Fig. 3); a gender model on the residuals (eq. 5) is kept where a test finds "
+        "gender: the paper's trial-level ANOVA (Table 2) or a runner-level test. With the "
+        "*mixed* model (the app's default) you first see what it does instead, then the "
+        "paper's fit step by step. Below, what the inputs mean in degrees of a joint.",
+        "Pick the right knee: how many degrees of flexion do 10 cm of height or 1 m/s of speed "
+        "add at its extreme? Which PCs have an R² near 0, i.e. are individual style that body "
+        "and speed cannot predict? Compare the two gender tests, then switch the method to "
+        "*default* and *paper* in the sidebar and watch the gender terms change.",
+        "B is in PC-score units per year, metre, kg or m/s: not readable alone, so read the "
+        "effects in degrees. The p-values are computed on the training data and over many "
+        "PCs at once (no correction); the trial-level ones also count a runner's repeated "
+        "strides as independent: treat them as a screen, not a test.")
+    gen = sh.current_generator()
+    presets_note()
+    for notice in gen.notices_:
+        st.info(notice)
+    st.code(gen.summary(), language=None)
+    obs = sh.observations(sh.source(), sh.N_SAMPLES)[0]
+    settings, note = sh.step_by_step_settings()
+    if gen.regression == "mixed":
+        mixed_section(gen)
+        effects_section(gen, obs.meta)
+        st.header("The paper's step 5, step by step")
+        st.info(note)
+        gen = sh.generator(sh.source(), sh.N_SAMPLES, *settings)
+    k = gen.n_components_
+    st.write(f"The generator keeps **{k}** PC(s) (parallel analysis).")
+    if k == 0:
+        st.warning("No component retained: the model is the mean cycle, there is nothing "
+                   "to regress.")
+        return
+    if not note:
+        effects_section(gen, obs.meta)
+    pls_sections(gen, obs, settings)
 
 
 if __name__ == "__main__":
