@@ -302,6 +302,11 @@ def validation(src: str, n_samples: int, protocol: str, preset: str, pa_iteratio
         progress)
 
 
+#: Metrics of ``ValidationResults.stats`` whose per-model table the Validation page shows.
+VALIDATION_METRICS = ("sem_per_curve_deg", "icc_per_curve", "rmse_per_curve_deg",
+                      "icc_per_observation")
+
+
 def band_coverage(src: str, n_samples: int, preset: str, pa_iterations: int,
                   seed: int) -> pd.Series | None:
     """Measured coverage of the generator's prediction band on held-out runners, by
@@ -319,10 +324,17 @@ def band_coverage(src: str, n_samples: int, preset: str, pa_iterations: int,
 def validation_report(src: str, n_samples: int, protocol: str, preset: str,
                       pa_iterations: int, seed: int) -> dict:
     """What the Validation page reads from a run, computed once per run: ``summary``
-    (text), ``stats`` (tidy table), ``duration`` (stride-duration accuracy) and
-    ``worst`` (held-out observations by the mean RMSE of their moving angle curves,
-    deg, worst first).  Call after :func:`validation`."""
+    (text), ``stats`` (tidy table), ``tables`` (metric -> ``res.table(metric)``: every
+    model's mean and its ratio to each baseline, for :data:`VALIDATION_METRICS`),
+    ``groups`` (mean SEM, RMSE and ICC per curve of the moving angles by model and joint
+    group: columns ``model, group, sem, rmse, icc``), ``coverage``
+    (``res.band_coverage``), ``duration`` (stride-duration accuracy) and ``worst``
+    (held-out observations by the mean RMSE of their moving angle curves, deg, worst
+    first).  Call after :func:`validation`."""
     res = validation(src, n_samples, protocol, preset, pa_iterations, seed)
+    moving = res.per_curve[(res.per_curve["kind"] == "angle") & res.per_curve["moving"]]
+    groups = (moving[moving["group"] != ""].groupby(["model", "group"], sort=False)
+              [["sem", "rmse", "icc"]].mean().reset_index())
     curves = res.per_curve[(res.per_curve["model"] == "generator")
                            & (res.per_curve["kind"] == "angle") & res.per_curve["moving"]]
     rmse = curves.groupby("observation")["rmse"].mean().rename("rmse_deg")
@@ -330,7 +342,9 @@ def validation_report(src: str, n_samples: int, protocol: str, preset: str,
     worst = obs.set_index("observation")[["subject", "trial", "icc", "sem_mean"]].join(rmse)
     worst = worst.reset_index().sort_values("rmse_deg", ascending=False)[
         ["observation", "subject", "trial", "rmse_deg", "sem_mean", "icc"]]
-    return {"summary": res.summary(), "stats": res.stats(), "duration": res.duration_stats(),
+    return {"summary": res.summary(), "stats": res.stats(),
+            "tables": {m: res.table(m) for m in VALIDATION_METRICS}, "groups": groups,
+            "coverage": res.band_coverage.copy(), "duration": res.duration_stats(),
             "worst": worst}
 
 

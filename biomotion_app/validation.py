@@ -1,10 +1,11 @@
-"""Validation page: the models beside their baselines over the moving curves, RMSE per joint
-group, stride duration, then one model in detail (Figs. 4-5, worst cases).
+"""Validation page: every model beside every baseline on runners it never saw (SEM and ICC
+per curve, per joint group, the prediction band's coverage), stride duration, then one
+model in detail (Figs. 4-5, worst cases).
 
-Every model listed is validated on the same folds: the generator of each preset in
-``_shared.INTERACTIVE_PRESETS`` at once, on every setting change; any other preset of
-``bm.PRESETS`` on request (a button), since it may take minutes.  The baselines are the
-library's (``bm.VALIDATION_MODELS``), scored in every run on the same folds.
+Every model listed is validated on the same folds: the generator of each preset that runs
+at once under the protocol (:func:`instant_presets`), on every setting change; any other
+preset of ``bm.PRESETS`` on request (a button), since it may take minutes.  The baselines
+are the library's (``bm.BASELINES``), scored in every run on the same folds.
 """
 
 from __future__ import annotations
@@ -17,55 +18,122 @@ import biomotion as bm
 from biomotion_app import _shared as sh
 from biomotion_app._progress_cache import progress_bar
 
-PROTOCOLS = {"loso": "Leave one runner out (all of a runner's trials)",
+PROTOCOLS = {"loso": "Leave one runner out (all of a runner's trials): the headline",
              "loo": "Leave one observation out (the paper)"}
 CURVES = ["RightUpperLeg.z", "RightLowerLeg.z", "RightFoot.z", "Pelvis.ty"]
-#: (metric of ``ValidationResults.stats``, column heading) of the headline table.
-HEADLINE = (("sem_per_curve_deg", "SEM (deg)"), ("rmse_per_curve_deg", "RMSE (deg)"),
-            ("icc_per_curve", "ICC per curve"),
+#: (metric of ``sh.VALIDATION_METRICS``, column heading) of the table of every model.
+HEADLINE = (("sem_per_curve_deg", "SEM per curve (deg)"), ("icc_per_curve", "ICC per curve"),
+            ("rmse_per_curve_deg", "RMSE per curve (deg)"),
             ("icc_per_observation", "ICC per observation (Fig. 4, all angles)"))
+#: How each baseline reads in a ratio's column heading.
+BASELINE_SHORT = {"mean_cycle": "mean cycle", "least_squares_speed": "least squares, speed",
+                  "least_squares": "least squares, all inputs"}
+#: (column of ``report["groups"]``, heading) of the table per joint group.
+GROUP_METRICS = (("sem", "SEM"), ("icc", "ICC"), ("rmse", "RMSE"))
 FLAT = (("sem_per_curve_deg_flat", "SEM, flat curves (deg)"),
         ("rmse_per_curve_deg_flat", "RMSE, flat curves (deg)"),
         ("sem_per_curve_deg_all", "SEM, all angles (deg)"))
-#: Why a preset is validated only on request (presets not listed get a general note).
+#: Why a preset is validated only on request, by protocol (presets not listed get a
+#: general note).
 SLOW = {"matched": "its parallel-analysis null is simulated from the data, so every fold "
                    "simulates it again (200 iterations, about a second per fold): roughly half "
                    "a minute leaving one runner out, several minutes leaving one observation "
                    "out on the simulated lab"}
+SLOW_UNDER = {"loo": {"mixed": "its own leave-one-runner-out choice of penalty, degree and "
+                               "symmetry is made again in every one of the folds (one per "
+                               "observation): about half a minute on the simulated lab, "
+                               "against 6 s leaving one runner out"}}
 
 
 def generator_label(preset: str) -> str:
     return f"generator, {preset} preset"
 
 
-def on_request_presets() -> list[str]:
+def instant_presets(protocol: str) -> list[str]:
+    """The presets validated at once under ``protocol``: the sidebar's, but those slow
+    under it (``SLOW_UNDER``)."""
+    return [p for p in sh.INTERACTIVE_PRESETS if p not in SLOW_UNDER.get(protocol, {})]
+
+
+def on_request_presets(protocol: str) -> list[str]:
     """The presets validated only when asked for: every one not run at once."""
-    return [p for p in bm.list_presets()["name"] if p not in sh.INTERACTIVE_PRESETS]
+    instant = instant_presets(protocol)
+    return [p for p in bm.list_presets()["name"] if p not in instant]
 
 
-def _models(stats: dict[str, pd.DataFrame]):
-    """(label, stats table, model name) of each row: every preset's generator, then the
-    baselines of the first run (every run scores them on the same folds)."""
-    first = next(iter(stats.values()))
-    rows = [(generator_label(p), table, "generator") for p, table in stats.items()]
-    return rows + [(label, first, m) for m, label in bm.VALIDATION_MODELS.items()
-                   if m != "generator"]
+def slow_reason(preset: str, protocol: str) -> str:
+    return SLOW_UNDER.get(protocol, {}).get(preset) or SLOW.get(preset, "it may take minutes")
 
 
-def model_table(stats: dict[str, pd.DataFrame], metrics) -> pd.DataFrame:
-    """Mean of each (metric, heading) for every model row of :func:`_models`."""
+def model_rows(reports: dict[str, dict]) -> list[tuple[str, str, str]]:
+    """(row label, preset of the run that scored it, model name in that run) of each row:
+    every preset's generator, then the baselines of the first run (every run scores them
+    on the same folds)."""
+    first = next(iter(reports))
+    return ([(generator_label(p), p, "generator") for p in reports]
+            + [(bm.VALIDATION_MODELS[b], first, b) for b in bm.BASELINES])
+
+
+def headline_table(reports: dict[str, dict]) -> pd.DataFrame:
+    """Every model beside every baseline: the mean SEM, ICC and RMSE per moving curve and
+    the paper's ICC per observation (``res.table``), and the SEM's ratio to each
+    baseline's, one row per model."""
     rows = []
-    for label, table, model in _models(stats):
-        means = table.set_index(["metric", "model"])["mean"]
-        rows.append({"model": label, **{head: means.get((key, model), np.nan)
-                                        for key, head in metrics}})
+    for label, preset, model in model_rows(reports):
+        tables = reports[preset]["tables"]
+        row = {"model": label}
+        for metric, head in HEADLINE:
+            row[head] = tables[metric].loc[model, "mean"]
+            if metric == "sem_per_curve_deg":
+                row.update({f"SEM / {BASELINE_SHORT[b]}": tables[metric].loc[model, f"vs_{b}"]
+                            for b in bm.BASELINES})
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
-def headline_table(stats: dict[str, pd.DataFrame]) -> pd.DataFrame:
-    """The headline over moving curves and the RMSE per joint group, one row per model."""
-    groups = tuple((f"rmse_deg_{g}", f"RMSE {g} (deg)") for g in bm.JOINT_GROUPS)
-    return model_table(stats, HEADLINE + groups)
+def group_table(reports: dict[str, dict]) -> pd.DataFrame:
+    """Mean SEM, ICC and RMSE per moving curve of each joint group (``bm.JOINT_GROUPS``),
+    one row per model; a group the cohort does not measure is left empty."""
+    rows = []
+    for label, preset, model in model_rows(reports):
+        groups = reports[preset]["groups"]
+        mine = groups[groups["model"] == model].set_index("group")
+        row = {"model": label}
+        for column, head in GROUP_METRICS:
+            unit = "" if column == "icc" else " (deg)"
+            row.update({f"{head} {g}{unit}": mine[column].get(g, np.nan)
+                        for g in bm.JOINT_GROUPS})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def coverage_table(reports: dict[str, dict]) -> pd.DataFrame:
+    """Share (%) of the held-out runners' measured samples inside each model's prediction
+    band (``res.band_coverage``): every scored angle, the moving ones, each joint group's
+    moving ones; one row per model with a band (none for the PLS presets)."""
+    rows = []
+    for preset, report in reports.items():
+        cov = report["coverage"]
+        cov = cov[cov["model"] == "generator"].set_index("group")["coverage"]
+        if len(cov):
+            rows.append({"model": generator_label(preset),
+                         **{g: 100 * cov.get(g, np.nan)
+                            for g in ("all", "moving", *bm.JOINT_GROUPS)}})
+    return pd.DataFrame(rows)
+
+
+def observation_icc_text(reports: dict[str, dict]) -> str:
+    """What the paper's ICC per observation can and cannot tell apart, read from this run."""
+    first = next(iter(reports.values()))["tables"]["icc_per_observation"]["mean"]
+    models = [f"{p} {r['tables']['icc_per_observation'].loc['generator', 'mean']:.3f}"
+              for p, r in reports.items()]
+    return ("**The paper's ICC per observation** (Fig. 4: one ICC over all of an "
+            f"observation's angles) is {', '.join(models)} here, and "
+            f"**{first['mean_cycle']:.3f} for the mean cycle**, the same curve for everybody. "
+            "It can tell a prediction from noise; it cannot tell a model from the mean cycle, "
+            "because the large differences between the joints' mean levels (knee near -40 "
+            "deg, wrist near 0) make it high for any curve of the right shape. Compare models "
+            "by SEM and ICC per curve against the baselines, under leave-one-runner-out.")
 
 
 def duration_table(durations: dict[str, pd.DataFrame]) -> pd.DataFrame:
@@ -81,6 +149,16 @@ def duration_table(durations: dict[str, pd.DataFrame]) -> pd.DataFrame:
             rows += [{"model": label, **r} for r in
                      first[first["model"] == model].drop(columns="model").to_dict("records")]
     return pd.DataFrame(rows, columns=["model", "n", "r2", "rmse_ms", "mae_ms"])
+
+
+def flat_table(reports: dict[str, dict]) -> pd.DataFrame:
+    """The flat curves' SEM and RMSE (and the SEM over all angles), one row per model."""
+    rows = []
+    for label, preset, model in model_rows(reports):
+        means = reports[preset]["stats"].set_index(["metric", "model"])["mean"]
+        rows.append({"model": label, **{head: means.get((key, model), np.nan)
+                                        for key, head in FLAT}})
+    return pd.DataFrame(rows)
 
 
 def flat_text(res) -> str:
@@ -135,16 +213,34 @@ def run(src: str, protocol: str, preset: str, pa: int, seed: int):
 
 
 def comparison_section(reports: dict[str, dict], res, buttons=lambda: None) -> None:
-    st.subheader("Every model on the same folds: moving curves")
+    st.subheader("Every model beside every baseline, on the same folds")
     st.markdown(flat_text(res))
-    stats = {p: r["stats"] for p, r in reports.items()}
-    sh.show_table(headline_table(stats).round(3), "validation_headline", "val_headline")
-    st.caption("Means over the held-out observations' moving angle curves (SEM, RMSE, ICC "
+    sh.show_table(headline_table(reports).round(3), "validation_headline", "val_headline")
+    st.caption("Means over the held-out observations' moving angle curves (SEM, ICC and RMSE "
                "per curve) and over the observations (ICC per observation, all angles, the "
-               "paper's Fig. 4). RMSE per joint group: the moving curves of the hips, knees, "
-               "ankles (and toes), trunk (pelvis to head) and arms. Lower is better for SEM "
-               "and RMSE.")
+               "paper's Fig. 4). SEM / baseline: the model's SEM over that baseline's, on the "
+               "same folds (below 1: better than it). Baselines: the training rows' mean "
+               "cycle; least squares of every sample on speed alone; on age, sex, height, "
+               "weight and speed. Lower is better for SEM and RMSE, higher for ICC.")
+    st.info(observation_icc_text(reports))
     buttons()
+    st.subheader("Per joint group")
+    sh.show_table(group_table(reports).round(3), "validation_groups", "val_groups")
+    st.caption("The moving curves of the hips, knees, ankles (and toes), trunk (pelvis to "
+               "head) and arms (shoulder girdles to hands); empty where the cohort does not "
+               "measure the group.")
+    coverage = coverage_table(reports)
+    st.subheader("Prediction band: coverage on held-out runners")
+    if coverage.empty:
+        st.markdown("No model validated here has a prediction band (the PLS presets "
+                    "predict the average runner only; the *mixed* preset has one).")
+    else:
+        st.markdown(coverage_text(coverage, res.protocol))
+        sh.show_table(coverage.round(1), "validation_band_coverage", "val_coverage")
+        st.caption("% of the held-out runners' measured samples inside the model's 90 % band "
+                   "(the band estimated inside each fold from that fold's own "
+                   "cross-validation residuals): every scored angle, the moving ones, and "
+                   "the moving ones of each joint group. Target: 85-95 %.")
     st.subheader("Stride duration")
     durations = duration_table({p: r["duration"] for p, r in reports.items()})
     st.markdown(duration_text(durations))
@@ -154,8 +250,21 @@ def comparison_section(reports: dict[str, dict], res, buttons=lambda: None) -> N
         with st.expander(f"The {len(res.flat_variables)} flat curves, apart"):
             names = pd.DataFrame({"variable": list(res.flat_variables),
                                   "name": [bm.variable_name(v) for v in res.flat_variables]})
-            sh.show_table(model_table(stats, FLAT).round(3), "validation_flat", "val_flat")
+            sh.show_table(flat_table(reports).round(3), "validation_flat", "val_flat")
             sh.show_table(names, "flat_curves", "val_flat_names")
+
+
+def coverage_text(coverage: pd.DataFrame, protocol: str) -> str:
+    """One sentence per model with a band: its coverage over every angle, and the range
+    over the joint groups."""
+    parts = []
+    for row in coverage.to_dict("records"):
+        groups = [row[g] for g in bm.JOINT_GROUPS if np.isfinite(row[g])]
+        parts.append(f"{row['model']}: **{row['all']:.1f} %** of the held-out samples inside "
+                     f"its 90 % band ({min(groups):.1f}-{max(groups):.1f} % by joint group)")
+    note = ("" if protocol != "loo" else " Leaving one observation out, the model has seen "
+            "the runner's other trials, so a band built for new runners covers more.")
+    return "; ".join(parts) + "." + note
 
 
 REQUESTED = "val_requested"  # session key: validation keys asked for with a button
@@ -170,7 +279,7 @@ def requested_results(src: str, protocol: str, pa: int, seed: int) -> dict:
     """{preset: results} of the on-request presets asked for, now or before (on this
     server, with these settings)."""
     out = {}
-    for preset in on_request_presets():
+    for preset in on_request_presets(protocol):
         key = sh.validation_key(src, sh.N_SAMPLES, protocol, preset, pa, seed)
         if key in st.session_state.get(REQUESTED, set()) or sh.validation_done(*key):
             out[preset] = run(src, protocol, preset, pa, seed)
@@ -179,15 +288,16 @@ def requested_results(src: str, protocol: str, pa: int, seed: int) -> dict:
 
 def request_buttons(src: str, protocol: str, pa: int, seed: int, shown) -> None:
     """A button, and why it is one, for each on-request preset not shown yet."""
-    for preset in on_request_presets():
+    for preset in on_request_presets(protocol):
         if preset in shown:
             continue
         key = sh.validation_key(src, sh.N_SAMPLES, protocol, preset, pa, seed)
         c1, c2 = st.columns([1, 2])
         c1.button(f"Validate the {preset} preset too", key=f"val_run_{preset}",
                   icon=":material/hourglass_top:", on_click=request, args=(key,))
-        c2.caption(f"*{sh.preset_label(preset)}*: not run at once, because "
-                   f"{SLOW.get(preset, 'it may take minutes')}.")
+        where = " under this protocol" if preset in sh.INTERACTIVE_PRESETS else ""
+        c2.caption(f"*{sh.preset_label(preset)}*: not run at once{where}, because "
+                   f"{slow_reason(preset, protocol)}.")
 
 
 def detail_section(src: str, protocol: str, pa: int, seed: int, presets: list[str],
@@ -260,29 +370,29 @@ def render() -> None:
     st.title("Validation")
     sh.cohort_caption()
     sh.guide(
-        "Each fold refits the whole generator (PCA, parallel analysis, PLS, gender model) "
-        "without the held-out data, predicts it from its age, sex, height, weight and speed, "
-        "and scores the prediction beside two baselines fitted on the same rows: for the "
-        "paper's method and the default, over the curves that move, per joint group, and "
-        "for the stride duration.",
-        "Switch the protocol: leaving one *observation* out lets the model see the same "
-        "runner's other speeds, leaving one *runner* out does not. Compare the paper's "
-        "method with the default, then open the worst observation and compare its measured "
-        "and predicted curves.",
-        "A high ICC does not mean a good model: the mean cycle scores nearly the same (see "
-        "beside the histograms). Judge by RMSE against the baselines, joint by joint, and by "
-        "leave-one-runner-out, which is what a new runner would get. Flat curves are kept "
-        "apart: their small errors say little.")
+        "Each fold refits the whole generator without the held-out runner, predicts their "
+        "strides from age, sex, height, weight and speed, and scores them beside three "
+        "baselines fitted on the same rows (the mean cycle; least squares on speed; on all "
+        "inputs): the mixed model, the paper's method and the default, over the curves that "
+        "move, per joint group, with the prediction band's coverage and the stride duration.",
+        "Read the SEM / baseline columns: below 1, the model beats that baseline on runners "
+        "it never saw. Switch the protocol: leaving one *observation* out lets the model see "
+        "the same runner's other speeds, leaving one *runner* out does not. Then open the "
+        "worst observation and compare its measured and predicted curves.",
+        "A high ICC per observation does not mean a good model: the mean cycle scores nearly "
+        "the same (the note under the table). Judge by SEM and ICC per curve against the "
+        "baselines, joint by joint, under leave-one-runner-out, which is what a new runner "
+        "would get. Flat curves are kept apart: their small errors say little.")
     protocol = st.radio("Protocol", list(PROTOCOLS), format_func=PROTOCOLS.get,
                         key="val_protocol", horizontal=True)
     src = sh.source()
     _, pa, seed = sh.model_settings()
     obs = sh.observations(src, sh.N_SAMPLES)[0]
-    results = {p: run(src, protocol, p, pa, seed) for p in sh.INTERACTIVE_PRESETS}
+    results = {p: run(src, protocol, p, pa, seed) for p in instant_presets(protocol)}
     results.update(requested_results(src, protocol, pa, seed))
     reports = {p: sh.validation_report(src, sh.N_SAMPLES, protocol, p, pa, seed)
                for p in results}
-    first = results[sh.INTERACTIVE_PRESETS[0]]
+    first = next(iter(results.values()))
     comparison_section(reports, first,
                        lambda: request_buttons(src, protocol, pa, seed, results))
     detail_section(src, protocol, pa, seed, list(results), results, obs)
