@@ -8,6 +8,7 @@ iterations (a sidebar setting) to stay fast.
 from __future__ import annotations
 
 import io
+import json
 import re
 import warnings
 import zipfile
@@ -120,9 +121,14 @@ def test_variables_read_by_their_anatomical_names():
     dictionary = pd.read_csv(io.StringIO(download("runner_cycle_dictionary.csv")))
     cycle = pd.read_csv(io.StringIO(download("runner_cycle.csv")))
     described = set(dictionary["column"])
-    assert described == set(cycle.columns) & set(bm.VARIABLES)
-    knee = dictionary.set_index("column").loc["RightLowerLeg.z"]
+    assert described == set(cycle.columns) - {"phase"}  # the band's columns too (mixed)
+    assert {"RightLowerLeg.z_lower", "RightLowerLeg.z_upper"} <= described
+    rows = dictionary.set_index("column")
+    knee = rows.loc["RightLowerLeg.z"]
     assert (knee["name"], knee["unit"]) == ("Right knee flexion/extension", "deg")
+    upper = rows.loc["RightLowerLeg.z_upper"]
+    assert (upper["variable"], upper["unit"]) == ("RightLowerLeg.z", "deg")
+    assert upper["note"].startswith("upper edge of the prediction band")
 
 
 def test_data_page_shows_the_cohort(simulated):
@@ -217,9 +223,48 @@ def test_progress_cache_computes_once_and_reports_progress_only_then():
     assert "d" not in cache
 
 
-def test_regression_tables_and_effects_in_degrees():
+def test_regression_shows_the_mixed_model_then_the_papers_fit():
+    """Issue 11: with the mixed model (the app's default) the page shows what its
+    cross-validation chose, then the paper preset's step 5 with a note saying so."""
+    from biomotion_app import _shared as sh
+
     at = app("regression")
     no_problem(at)
+    assert at.selectbox(key="model_preset").value == "mixed"
+    gen = sh.generator("simulated-lab", sh.N_SAMPLES, "mixed", 50, 0)
+    choice = pd.read_csv(io.StringIO(download("mixed_choice.csv")))
+    assert list(choice["speed effect degree"]) == [m["degree"] for m in gen.mixed_choice_]
+    assert list(choice["runners"]) == [18]
+    assert any("has no PLS step" in i.value and "*paper*" in i.value for i in at.info)
+    # The step-by-step sections are the paper preset's: its trial-level gender terms.
+    paper = pd.read_csv(io.StringIO(download("gender_tests.csv")))
+    np.testing.assert_array_equal(paper["in_model"], paper["p_trial"] < 0.05)
+    expected = sh.generator("simulated-lab", sh.N_SAMPLES, "paper", 50, 0).gender_table()
+    np.testing.assert_allclose(paper["p_trial"], expected["p_trial"])
+    assert "preset *paper*" in " ".join(m.value for m in at.markdown)
+    # The effects are the mixed model's (its speed effect is quadratic here: said so).
+    effects = pd.read_csv(io.StringIO(download("effects_RightLowerLeg.z.csv")))
+    from biomotion_app.regression import reference_runner
+
+    ref = reference_runner(sh.observations("simulated-lab", sh.N_SAMPLES)[0].meta)
+    j = bm.variable_index("RightLowerLeg.z")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        step = (gen.cycle(**{**ref, "speed_m_s": ref["speed_m_s"] + 1}).values[:, j]
+                - gen.cycle(**ref).values[:, j])
+    row = effects.set_index("input change").loc["speed +1 m/s"]
+    np.testing.assert_allclose(row["largest change (deg)"], step[np.argmax(np.abs(step))],
+                               atol=5e-4)
+    quadratic = np.any(gen.quadratic_coef_[bm.FACTORS.index("speed_m_s")] != 0)
+    shown = " ".join(m.value for m in at.markdown)
+    assert ("whose effect its cross-validation made quadratic" in shown) == quadratic
+
+
+def test_regression_tables_and_effects_in_degrees():
+    at = app("regression")
+    at.selectbox(key="model_preset").set_value("default").run()
+    no_problem(at)
+    assert not any("has no PLS step" in i.value for i in at.info)
     anova = pd.read_csv(io.StringIO(download("gender_anova.csv")))
     assert {"PC", "term", "Pr(>F)", "signif"} <= set(anova.columns)
     coef = pd.read_csv(io.StringIO(download("coefficients.csv")))
@@ -275,6 +320,12 @@ def test_validation_runs_at_once_and_on_every_setting_change():
     at.radio(key="val_protocol").set_value("loo").run()
     no_problem(at)
     assert "leave-one-out" in at.code[0].value
+    # Leaving one observation out, the mixed model (its own CV in each of 105 folds) waits
+    # for a button; the PLS presets and the baselines run at once.
+    assert at.button(key="val_run_mixed")
+    headline = pd.read_csv(io.StringIO(download("validation_headline.csv")))
+    assert list(headline["model"])[:2] == ["generator, default preset",
+                                           "generator, paper preset"]
 
 
 def test_validation_lists_both_presets_over_moving_curves():
@@ -284,22 +335,61 @@ def test_validation_lists_both_presets_over_moving_curves():
     at = app("validation")
     no_problem(at)
     headline = pd.read_csv(io.StringIO(download("validation_headline.csv"))).set_index("model")
-    assert list(headline.index) == ["generator, default preset", "generator, paper preset",
-                                    *[v for k, v in bm.VALIDATION_MODELS.items()
-                                      if k != "generator"]]
-    assert {f"RMSE {g} (deg)" for g in bm.JOINT_GROUPS} <= set(headline.columns)
+    # Every model beside every baseline: mixed, default, paper, then the three baselines.
+    assert list(headline.index) == ["generator, mixed preset", "generator, default preset",
+                                    "generator, paper preset",
+                                    "baseline: grand mean cycle",
+                                    "baseline: least squares, speed only",
+                                    "baseline: least squares, all inputs"]
+    groups = pd.read_csv(io.StringIO(download("validation_groups.csv"))).set_index("model")
+    assert list(groups.index) == list(headline.index)
+    assert {f"{m} {g}{u}" for m, u in (("SEM", " (deg)"), ("ICC", ""), ("RMSE", " (deg)"))
+            for g in bm.JOINT_GROUPS} <= set(groups.columns)
     obs, _ = bm.load_observations("simulated-lab")
-    for preset in ("default", "paper"):  # recomputed by the library, independently of the app
-        res = bm.validate(obs, "loso", preset=preset,
-                          generator_params={"pa_iterations": 50, "random_state": 0})
+    for preset in ("mixed", "default", "paper"):  # recomputed by the library, apart
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = bm.validate(obs, "loso", preset=preset,
+                              generator_params={"pa_iterations": 50, "random_state": 0})
         s = res.stats().set_index(["metric", "model"])["mean"]
         row = headline.loc[f"generator, {preset} preset"]
-        np.testing.assert_allclose(row["RMSE (deg)"], s[("rmse_per_curve_deg", "generator")],
-                                   atol=5e-4)
-        np.testing.assert_allclose(row["RMSE knee (deg)"], s[("rmse_deg_knee", "generator")],
-                                   atol=5e-4)
-    np.testing.assert_allclose(headline.loc[bm.VALIDATION_MODELS["mean_cycle"], "SEM (deg)"],
+        np.testing.assert_allclose(row["RMSE per curve (deg)"],
+                                   s[("rmse_per_curve_deg", "generator")], atol=5e-4)
+        np.testing.assert_allclose(row["SEM per curve (deg)"],
+                                   s[("sem_per_curve_deg", "generator")], atol=5e-4)
+        for b, short in (("mean_cycle", "mean cycle"),
+                         ("least_squares_speed", "least squares, speed"),
+                         ("least_squares", "least squares, all inputs")):
+            np.testing.assert_allclose(row[f"SEM / {short}"], s[("sem_per_curve_deg",
+                                                                  "generator")]
+                                       / s[("sem_per_curve_deg", b)], atol=5e-4)
+        # Per joint group: the library's SEM; the ICC as a mean over the group's curves.
+        np.testing.assert_allclose(groups.loc[f"generator, {preset} preset", "SEM knee (deg)"],
+                                   s[("sem_deg_knee", "generator")], atol=5e-4)
+        curves = res.per_curve[(res.per_curve["model"] == "generator")
+                               & res.per_curve["moving"] & (res.per_curve["kind"] == "angle")]
+        hip = curves[curves["variable"].str.contains("UpperLeg")]
+        np.testing.assert_allclose(groups.loc[f"generator, {preset} preset", "ICC hip"],
+                                   hip["icc"].mean(), atol=5e-4)
+        if preset == "mixed":
+            coverage_lib = res.band_coverage.set_index("group")["coverage"]
+    np.testing.assert_allclose(headline.loc[bm.VALIDATION_MODELS["mean_cycle"],
+                                            "SEM per curve (deg)"],
                                s[("sem_per_curve_deg", "mean_cycle")], atol=5e-4)
+    np.testing.assert_allclose(headline.loc[bm.VALIDATION_MODELS["least_squares_speed"],
+                                            "SEM / least squares, speed"], 1.0)
+    # The band's coverage per joint group: only the mixed model has a band.
+    coverage = pd.read_csv(io.StringIO(download("validation_band_coverage.csv")))
+    assert list(coverage["model"]) == ["generator, mixed preset"]
+    for group in ("all", "moving", *bm.JOINT_GROUPS):
+        np.testing.assert_allclose(coverage[group].iloc[0], 100 * coverage_lib[group],
+                                   atol=0.05)
+    assert 80 < coverage["all"].iloc[0] < 97
+    # The paper's ICC per observation, with what it cannot tell apart, read from this run.
+    note = next(i.value for i in at.info if "ICC per observation" in i.value)
+    mean_cycle_icc = s[("icc_per_observation", "mean_cycle")]
+    assert f"**{mean_cycle_icc:.3f} for the mean cycle**" in note
+    assert "cannot tell a model from the mean cycle" in note
     shown = " ".join(m.value for m in at.markdown)
     n_flat = len(res.flat_variables)
     assert f"The **{n_flat} nearly flat curves** are kept apart" in shown
@@ -379,7 +469,7 @@ def test_quiz_shows_the_leave_one_runner_out_prediction():
 
     at = app("quiz")
     i = at.session_state["quiz_round"]["observation"]
-    res = sh.validation("simulated-lab", sh.N_SAMPLES, "loso", "default", 50, 0)
+    res = sh.validation("simulated-lab", sh.N_SAMPLES, "loso", sh.DEFAULT_PRESET, 50, 0)
     obs = sh.observations("simulated-lab", sh.N_SAMPLES)[0]
     held_out = [f for f in res.folds if i in f][0]
     # The fold that predicted observation i left out every stride of its runner.
@@ -420,11 +510,55 @@ def test_generator_inputs_warning_and_bvh_download():
     assert frames == round(2 * stride * 60)
     assert "Frame Time: 0.0166666" in text
     cycle = pd.read_csv(io.StringIO(download("runner_cycle.csv")))
-    assert cycle.shape == (50, 73)
+    assert cycle.shape == (50, 73 + 2 * 72)  # phase, 72 variables, each one's band edges
     # Outside the training range: a visible warning, still a runner.
     at.slider(key="gen_age").set_value(89.0).run()
     no_problem(at)
     assert any("outside the training range" in w.value for w in at.warning)
+
+
+def test_generator_draws_the_band_and_exports_it():
+    """Issue 11: the mixed model's 90 % band around each predicted curve, in the CSV (as
+    bm.csv_text writes it), its coverage shown only once measured by a validation."""
+    from biomotion_app import _shared as sh
+
+    at = app("generator")
+    no_problem(at)
+    gen = sh.generator("simulated-lab", sh.N_SAMPLES, "mixed", 50, 0)
+    inputs = {k: at.slider(key=f"gen_{k}").value for k in ("age", "height_m", "weight_kg",
+                                                          "speed_m_s")}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cycle = gen.cycle(sex=at.radio(key="gen_sex").value, **inputs)
+    text = download("runner_cycle.csv")
+    assert text == bm.csv_text(cycle.to_frame())
+    frame = pd.read_csv(io.StringIO(text))
+    np.testing.assert_allclose(frame["RightLowerLeg.z_upper"] - frame["RightLowerLeg.z"],
+                               cycle.band[:, bm.variable_index("RightLowerLeg.z")], atol=1e-9)
+    assert (frame["RightLowerLeg.z_lower"] < frame["RightLowerLeg.z_upper"]).all()
+    traces = json.loads(at.get("plotly_chart")[-1].proto.spec)["data"]
+    band = [t for t in traces if t.get("name") == "90 % prediction band"]
+    assert len(band) == len(at.multiselect(key="gen_curves").value)  # one per panel
+    knee = next(t for t in band if t["xaxis"] == "x2")  # the second panel: the right knee
+    np.testing.assert_allclose(knee["y"][:50], cycle.upper[:, bm.variable_index(
+        "RightLowerLeg.z")], atol=1e-9)
+    caption = next(c.value for c in at.caption if "prediction band from" in c.value)
+    key = ("simulated-lab", sh.N_SAMPLES, "mixed", 50, 0)
+    if sh.band_coverage(*key) is None:  # not validated yet on this server: no figure
+        assert "covers" not in caption
+        at.button(key="gen_coverage").click().run()
+        no_problem(at)
+    measured = sh.band_coverage(*key)
+    caption = next(c.value for c in at.caption if "prediction band from" in c.value)
+    assert f"covers {100 * measured['all']:.1f} % of held-out runners' samples" in caption
+    assert not [b for b in at.button if b.key == "gen_coverage"]
+    # The paper's method has no band: no band columns, and the page says so.
+    at.selectbox(key="model_preset").set_value("paper").run()
+    no_problem(at)
+    assert pd.read_csv(io.StringIO(download("runner_cycle.csv"))).shape == (50, 73)
+    assert any("gives no prediction band" in c.value for c in at.caption)
+    traces = json.loads(at.get("plotly_chart")[-1].proto.spec)["data"]
+    assert not [t for t in traces if "prediction band" in str(t.get("name"))]
 
 
 def test_generator_bvh_reads_back(tmp_path):
@@ -444,7 +578,7 @@ def test_generator_shows_contact_timing_and_the_files_physics():
     no_problem(at)
     at.slider(key="gen_speed_m_s").set_value(3.5).run()
     no_problem(at)
-    gen = sh.generator("simulated-lab", sh.N_SAMPLES, "default", 50, 0)
+    gen = sh.generator("simulated-lab", sh.N_SAMPLES, sh.DEFAULT_PRESET, 50, 0)
     inputs = {k: at.slider(key=f"gen_{k}").value for k in ("age", "height_m", "weight_kg",
                                                           "speed_m_s")}
     cycle = gen.cycle(sex=at.radio(key="gen_sex").value, **inputs)
@@ -461,7 +595,11 @@ def test_generator_shows_contact_timing_and_the_files_physics():
     assert (physics["floor at mid-stance (cm)"].abs() < 1).all()
     assert (physics["slide (% of speed)"].abs() < 3).all()
     np.testing.assert_allclose(physics["flight acceleration (g)"].dropna(), 1, atol=0.15)
-    # Far outside the training range the pose is shrunk to the range of motion, and shown.
+    # Far outside the training range the pose is shrunk to the range of motion, and shown
+    # (the default preset's straight line leaves the table at 7.5 m/s; the mixed model's
+    # shrunk speed effect does not).
+    at.selectbox(key="model_preset").set_value("default").run()
+    gen = sh.generator("simulated-lab", sh.N_SAMPLES, "default", 50, 0)
     at.slider(key="gen_speed_m_s").set_value(7.5).run()
     no_problem(at)
     with warnings.catch_warnings(record=True) as caught:
@@ -572,6 +710,33 @@ def test_good_upload_becomes_the_cohort(good_upload):
     assert {m.label: m.value for m in at.metric}["Trials"] == "8"
     at.switch_page("biomotion_app/generator.py").run()
     no_problem(at)
+
+
+@pytest.mark.parametrize("preset", ["mixed", "paper"])
+def test_every_page_with_each_method_twice_across_cohorts(preset, good_upload):
+    """Issue 11: every page runs with the mixed model (the default) and the paper's, twice,
+    on the simulated lab, BMC-RIC and an uploaded cohort (four runners: the mixed model's
+    cross-validation has few folds)."""
+    at = app()
+    at.selectbox(key="model_preset").set_value(preset).run()
+    cohorts = ["simulated-lab", "bmc-ric"]
+    for round_ in range(2):
+        for cohort in cohorts:
+            at.selectbox(key="cohort").set_value(cohort).run()
+            for page in PAGES:
+                at.switch_page(f"biomotion_app/{page}.py").run()
+                no_problem(at)
+                assert at.title[0].value, (preset, cohort, page)
+                if page == "regression":  # the paper's step 5 always shown, a note if not ours
+                    assert any(h.value.startswith("Leave-one-out R²") for h in at.subheader)
+                    assert any("has no PLS step" in i.value for i in at.info) == (
+                        preset == "mixed")
+        if round_ == 0:
+            at = upload(at, *good_upload)
+            no_problem(at)
+            assert at.session_state["cohort"] == "upload: cohort"
+            cohorts = ["upload: cohort", "simulated-lab"]
+    assert at.selectbox(key="model_preset").value == preset  # kept across pages and cohorts
 
 
 def test_upload_wrong_file_types(good_upload):
