@@ -434,7 +434,7 @@ def test_validation_runs_a_slow_preset_on_request():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = bm.validate(obs, "loso", preset="matched", generator_params={"random_state": 0})
-    np.testing.assert_allclose(headline.loc["generator, matched preset", "RMSE (deg)"],
+    np.testing.assert_allclose(headline.loc["generator, matched preset", "RMSE per curve (deg)"],
                                res.stats().set_index(["metric", "model"]).loc[
                                    ("rmse_per_curve_deg", "generator"), "mean"], atol=5e-4)
     at.selectbox(key="val_model").set_value("matched").run()

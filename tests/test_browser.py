@@ -31,7 +31,10 @@ import time
 import urllib.request
 from pathlib import Path
 
+import pandas as pd
 import pytest
+
+import biomotion as bm
 
 pytestmark = pytest.mark.browser
 
@@ -116,6 +119,7 @@ class Student:
     def __init__(self, page, log, folders: set[str]):
         self.page, self.log, self.folders, self.step = page, log, folders, 0
         self.cohort = "simulated-lab"
+        self.method = "mixed"  # the app's default
 
     def settle(self, title: str, what: str, charts: bool | None = None) -> dict:
         """Wait until the page shows ``title`` (and charts, by default on the pages in
@@ -133,9 +137,10 @@ class Student:
                 break
             time.sleep(0.4)
         self.step += 1
-        name = re.sub(r"[^a-z0-9]+", "_", f"{self.step:02d} {self.cohort} {what}".lower())
+        name = re.sub(r"[^a-z0-9]+", "_",
+                      f"{self.step:02d} {self.cohort} {self.method} {what}".lower())
         self.page.screenshot(path=str(SHOTS / f"{name.strip('_')}.png"), full_page=True)
-        where = f"step {self.step} ({self.cohort}, {what})"
+        where = f"step {self.step} ({self.cohort}, {self.method}, {what})"
         assert not state["exceptions"], f"{where}: {state['exceptions']}"
         assert not state["errors"], f"{where}: {state['errors']}"
         assert stable >= 3, f"{where}: not rendered in {TIMEOUT_S} s: {state['title']}"
@@ -170,19 +175,32 @@ class Student:
         time.sleep(1.0)  # the slider sends its value after a pause; let that rerun start
         self.settle(title, f"{title} slider {label}")
 
-    def download(self, button: str, path: Path) -> None:
-        """Click a download button and save the file.  A rerun that lands just after
-        the click replaces the button and its file, as for any user, so try twice."""
+    def download(self, button: str, path: Path, key: str | None = None) -> None:
+        """Click a download button (by its label, or by its widget ``key`` when several
+        share a label) and save the file.  A rerun that lands just after the click
+        replaces the button and its file, as for any user, so try twice."""
         for attempt in range(2):
             try:
                 with self.page.expect_download(timeout=30_000) as info:
-                    self.page.get_by_role("button", name=button).click()
+                    (self.page.locator(f".st-key-{key} button") if key else
+                     self.page.get_by_role("button", name=button)).click()
                 info.value.save_as(path)
                 return
             except Exception:  # noqa: BLE001 - playwright's TimeoutError; retried once
                 if attempt:
                     raise
                 self.settle(self.page.locator("h1").first.inner_text(), f"retry {button}")
+
+    def choose_method(self, label: str, title: str) -> None:
+        """Pick the sidebar's model method (its option label) in *Model settings*."""
+        box = self.page.locator('[data-testid="stSidebar"] [data-testid="stSelectbox"]').filter(
+            has_text="Method (preset)")
+        if not box.is_visible():
+            self.page.locator('[data-testid="stSidebar"]').get_by_text("Model settings").click()
+        box.click()
+        self.page.get_by_role("option", name=label, exact=True).click()
+        self.method = label.split()[0]
+        self.settle(title, f"{title} method {self.method}")
 
     def choose_cohort(self, name: str, title: str) -> None:
         self.page.locator('[data-testid="stSidebar"] [data-testid="stSelectbox"]').first.click()
@@ -204,6 +222,16 @@ def journey_pass(student: Student, tmp_path: Path, n: int) -> None:
             assert "Components retained" in state["text"]
         elif title == "Validation":
             assert "leave-one-subject-out" in state["text"]
+            path = tmp_path / f"validation_{n}.csv"
+            student.download("CSV", path, key="val_headline_csv")
+            table = pd.read_csv(path)
+            # Every model beside every baseline, under leave-one-runner-out.
+            assert list(table["model"]) == [
+                "generator, mixed preset", "generator, default preset",
+                "generator, paper preset", *(bm.VALIDATION_MODELS[b] for b in bm.BASELINES)]
+            assert {"SEM / mean cycle", "SEM / least squares, speed",
+                    "SEM / least squares, all inputs", "ICC per curve"} <= set(table.columns)
+            assert "cannot tell a model from the mean cycle" in state["text"]
             if n == 1:
                 p.get_by_text("Leave one observation out (the paper)").click()
                 state = student.settle(title, f"{title} loo")
@@ -217,6 +245,16 @@ def journey_pass(student: Student, tmp_path: Path, n: int) -> None:
 
             bvh = pybvh.read_bvh_file(path, world_up="+y")
             assert bvh.frame_count > 10 and len(bvh.joint_names) == 23
+            path = tmp_path / f"runner_{n}.csv"
+            student.download("Download cycle as CSV", path)
+            cycle = pd.read_csv(path)
+            band = [c for c in cycle.columns if c.endswith(("_lower", "_upper"))]
+            if student.method == "mixed":  # the 90 % band of every variable, both edges
+                assert len(band) == 2 * 72 and "RightLowerLeg.z_upper" in band
+                assert (cycle["RightLowerLeg.z_lower"] < cycle["RightLowerLeg.z"]).all()
+                assert "90 % prediction band from leave-one-runner-out" in state["text"]
+            else:
+                assert not band and "gives no prediction band" in state["text"]
         elif title == "Real or synthetic?":
             p.get_by_role("button", name="A is real").click()
             state = student.settle(title, f"{title} guess")
@@ -227,8 +265,6 @@ def journey_pass(student: Student, tmp_path: Path, n: int) -> None:
 
 def test_a_student_session(server, tmp_path):
     from playwright.sync_api import sync_playwright
-
-    import biomotion as bm
 
     url, log = server
     SHOTS.mkdir(parents=True, exist_ok=True)
@@ -248,6 +284,13 @@ def test_a_student_session(server, tmp_path):
             student.settle("Data", "first load")
             journey_pass(student, tmp_path, 1)
             journey_pass(student, tmp_path, 2)
+            # The paper's method, one switch away: every page twice with it too.
+            student.visit("Data")
+            student.choose_method("paper (the published method, as published)", "Data")
+            journey_pass(student, tmp_path, 3)
+            journey_pass(student, tmp_path, 4)
+            student.visit("Data")
+            student.choose_method("mixed (best on new runners, with a 90 % band)", "Data")
             for cohort in cohorts:
                 student.visit("Data")
                 student.choose_cohort(cohort, "Data")
