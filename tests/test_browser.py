@@ -61,7 +61,8 @@ STATE_JS = """() => {
     errors: q('[data-testid="stAlertContentError"]').map(e => e.innerText),
     charts: q('.js-plotly-plot').length,
     loading: q('[data-testid="stSkeleton"]').length
-      + q('[data-testid="stSpinner"]').length + q('[data-testid="stProgress"]').length,
+      + q('[data-testid="stSpinner"]').length + q('[data-testid="stProgress"]').length
+      + q('[data-stale="true"]').length,  // elements of a rerun still under way
     text: document.body.textContent,
   };
 }"""
