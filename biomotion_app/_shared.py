@@ -313,7 +313,7 @@ def band_coverage(src: str, n_samples: int, preset: str, pa_iterations: int,
     ``ValidationResults.band_coverage`` group (``all``, ``moving``, hip, ..., arms), from
     the leave-one-runner-out validation of these settings; None when that validation has
     not run on this server (nothing is computed here), empty when the model has no band."""
-    key = (src, n_samples, "loso", preset, pa_iterations, seed)
+    key = validation_key(src, n_samples, "loso", preset, pa_iterations, seed)
     if not validation_done(*key):
         return None
     cov = validation(*key).band_coverage
