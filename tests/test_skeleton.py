@@ -120,6 +120,21 @@ def test_rotation_matrices_are_intrinsic_zxy():
     assert_allclose(bm.rotation_matrices(np.array([z, x, y])), rz @ rx @ ry, atol=1e-12)
 
 
+@pytest.mark.parametrize("order", ["zxy", "xyz", "yzx", "zyx", "xzy", "yxz", "zxz"])
+def test_rotation_matrices_agree_with_scipy_for_any_order_and_shape(rng, order):
+    angles = rng.uniform(-400.0, 400.0, size=(7, 5, 3))
+    expected = Rotation.from_euler(order.upper(), angles.reshape(-1, 3), degrees=True)
+    assert_allclose(bm.rotation_matrices(angles, order),
+                    expected.as_matrix().reshape(7, 5, 3, 3), atol=1e-12)
+    assert bm.rotation_matrices(angles[0, 0], order).shape == (3, 3)
+
+
+@pytest.mark.parametrize("order", ["zx", "zxw", "zxyz"])
+def test_rotation_matrices_name_a_bad_order(order):
+    with pytest.raises(ValueError, match=f"order='{order}'; expected three of the axes"):
+        bm.rotation_matrices(np.zeros(3), order)
+
+
 def test_vectorised_fk_equals_a_per_frame_loop(rng):
     skel = Skeleton.from_height(1.62)
     values = rng.normal(0.0, 25.0, size=(40, 72))

@@ -26,7 +26,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 __all__ = [
     "SEGMENTS",
@@ -194,9 +193,26 @@ def rotation_matrices(angles_deg: np.ndarray, order: str = ROTATION_AXES) -> np.
     ndarray, shape (..., 3, 3)
     """
     angles_deg = np.asarray(angles_deg, dtype=float)
-    flat = angles_deg.reshape(-1, 3)
-    mats = Rotation.from_euler(order.upper(), flat, degrees=True).as_matrix()
-    return mats.reshape(angles_deg.shape[:-1] + (3, 3))
+    if len(order) != 3 or set(order.lower()) - set("xyz"):
+        raise ValueError(f"order={order!r}; expected three of the axes 'x', 'y', 'z', "
+                         "e.g. 'zxy'")
+    # The product of the three elementary rotations, built in closed form: scipy's
+    # Rotation.from_euler goes through quaternions and was most of the time of
+    # forward kinematics (a 300-frame motion: 5 ms of its 6 ms).
+    rad = np.deg2rad(angles_deg)
+    cos, sin = np.cos(rad), np.sin(rad)
+    out = None
+    for k, axis in enumerate(order.lower()):
+        c, s = cos[..., k], sin[..., k]
+        i, j = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[axis]
+        m = np.zeros(angles_deg.shape[:-1] + (3, 3))
+        m[..., "xyz".index(axis), "xyz".index(axis)] = 1.0
+        m[..., i, i] = c
+        m[..., j, j] = c
+        m[..., i, j] = -s
+        m[..., j, i] = s
+        out = m if out is None else out @ m
+    return out
 
 
 @dataclass(frozen=True)
