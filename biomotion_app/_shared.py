@@ -111,6 +111,11 @@ def sidebar() -> None:
                             value=DEFAULT_PA_ITERATIONS, step=10, key=PA_KEY,
                             help="Random data sets used to choose the number of PCs.")
             st.number_input("Random seed", min_value=0, value=0, step=1, key=SEED_KEY)
+            preset = st.session_state.get(PRESET_KEY, DEFAULT_PRESET)
+            if settings_free(preset):
+                st.caption(f"The {preset} model predicts from every PC with no random step: "
+                           "the iterations and seed do not change it (they apply to the "
+                           "paper's step-by-step pages).")
 
 
 def source() -> str:
@@ -197,11 +202,32 @@ def full_pca(src: str, n_samples: int = N_SAMPLES):
     return bm.MotionPCA().fit(observations(src, n_samples)[0])
 
 
-@st.cache_resource(show_spinner="Fitting the generator (PCA, parallel analysis, PLS)...",
-                   max_entries=8)
+def settings_free(preset: str) -> bool:
+    """Whether the parallel-analysis iterations and seed leave ``preset``'s fit unchanged:
+    a mixed model predicts from every PC with no random step, so neither changes its
+    cycles, bands or validation (tests/test_generator_mixed.py checks it)."""
+    return bm.preset_params(preset).get("regression", "pls") == "mixed"
+
+
+def settings_used(preset: str, pa_iterations: int, seed: int) -> tuple[int, int]:
+    """The (iterations, seed) that key ``preset``'s fit and validation: the sidebar's, or
+    fixed ones for a :func:`settings_free` preset, so that one fit and one validation
+    serve every setting (a class whose students each pick a seed shares them)."""
+    return (DEFAULT_PA_ITERATIONS, 0) if settings_free(preset) else (int(pa_iterations),
+                                                                     int(seed))
+
+
 def generator(src: str, n_samples: int, preset: str, pa_iterations: int, seed: int):
     """The fitted BioMotionGenerator of a cohort (shared, never mutated): the preset's
-    parameters, with the sidebar's parallel-analysis iterations and seed."""
+    parameters, with the sidebar's parallel-analysis iterations and seed where they
+    change the fit (:func:`settings_used`)."""
+    return _fitted_generator(src, n_samples, preset, *settings_used(preset, pa_iterations,
+                                                                     seed))
+
+
+@st.cache_resource(show_spinner="Fitting the generator (PCA, parallel analysis, PLS)...",
+                   max_entries=8)
+def _fitted_generator(src: str, n_samples: int, preset: str, pa_iterations: int, seed: int):
     obs = observations(src, n_samples)[0]
     # Its notices (dropped or imputed factors) are kept in gen.notices_.
     with warnings.catch_warnings():
@@ -278,8 +304,9 @@ def validation_params(preset: str, pa_iterations: int, seed: int) -> dict:
 
 def validation_key(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
                    seed: int) -> tuple:
-    """The progress-cache key of a validation run."""
-    return (src, n_samples, protocol, preset, pa_iterations, seed)
+    """The progress-cache key of a validation run (the settings that change it:
+    :func:`settings_used`)."""
+    return (src, n_samples, protocol, preset, *settings_used(preset, pa_iterations, seed))
 
 
 def validation_done(*key) -> bool:
@@ -294,11 +321,10 @@ def validation(src: str, n_samples: int, protocol: str, preset: str, pa_iteratio
 
     ``progress(done, total)`` as in :func:`parallel`; the result is shared.
     """
+    key = validation_key(src, n_samples, protocol, preset, pa_iterations, seed)
     return _progress_cache.store("validation", 16).get_or_compute(
-        validation_key(src, n_samples, protocol, preset, pa_iterations, seed),
-        lambda p: bm.validate(observations(src, n_samples)[0], protocol, preset=preset,
-                              generator_params=validation_params(preset, pa_iterations, seed),
-                              progress=p),
+        key, lambda p: bm.validate(observations(src, n_samples)[0], protocol, preset=preset,
+                                   generator_params=validation_params(*key[3:]), progress=p),
         progress)
 
 

@@ -414,6 +414,18 @@ def test_validation_lists_both_presets_over_moving_curves():
     assert "leave-one-subject-out" in at.code[0].value
 
 
+def test_a_mixed_model_is_fitted_and_validated_once_for_every_seed():
+    """Students who each pick a seed share one mixed fit and validation (its predictions do
+    not depend on the seed or the iterations); the paper preset's depend on both."""
+    from biomotion_app import _shared as sh
+
+    key = sh.validation_key("simulated-lab", 50, "loso", "mixed", 1000, 0)
+    assert sh.validation_key("simulated-lab", 50, "loso", "mixed", 50, 7) == key
+    assert sh.settings_free("mixed") and not sh.settings_free("paper")
+    assert sh.validation_key("simulated-lab", 50, "loso", "paper", 50, 7)[-2:] == (50, 7)
+    assert sh.settings_used("default", 200, 3) == (200, 3)
+
+
 def test_validation_runs_a_slow_preset_on_request():
     """The matched preset (its null simulated in every fold) runs only when asked for, then
     joins the table; on BMC-RIC (45 x 450) that takes seconds."""

@@ -49,6 +49,19 @@ def test_predictions_are_the_mixed_model_and_the_paper_preset_is_unchanged(cohor
     assert mixed.predict_scores(INPUTS).shape == (2, mixed.n_components_)
 
 
+def test_parallel_analysis_settings_do_not_change_the_mixed_model(cohort, mixed):
+    """The app fits and validates a mixed preset once for every iteration count and seed
+    (biomotion_app._shared.settings_used): its cycles, band and duration must not move."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        other = BioMotionGenerator.from_preset("mixed", pa_iterations=10,
+                                               random_state=123).fit(cohort)
+    assert_allclose(other.predict(INPUTS), mixed.predict(INPUTS), rtol=0, atol=1e-12)
+    assert_allclose(other.band().half_width, mixed.band().half_width, rtol=0, atol=1e-12)
+    assert_allclose(other.predict_duration(INPUTS), mixed.predict_duration(INPUTS),
+                    rtol=0, atol=1e-12)
+
+
 def test_square_speed_term_batch_single_and_cycle_agree(cohort, mixed):
     gen = BioMotionGenerator.from_preset("mixed", pa_iterations=50)
     gen.fit(cohort)
