@@ -15,7 +15,8 @@ measures are ``biomotion.contact_report`` on those positions.
 
 Grid: sex x speeds 2.5-5.5 m/s (0.5 steps) x heights 1.55-1.95 m (0.1 steps),
 age 30, BMI 22, 4 cycles at 120 fps, for generators fitted on
-``simulated-lab`` and on ``hamner2013`` (skipped without ../shared).  Targets
+``simulated-lab`` and on ``hamner2013`` (skipped without ../shared), of the
+library's default preset (``mixed``; ``--preset default`` for PCA + PLS).  Targets
 (issue 10, "Done when"):
 
 - stance-foot slide <= 3 % of the running speed, averaged over mid-stance;
@@ -241,7 +242,7 @@ def simulated_lab() -> dict:
     return out
 
 
-def model_block(name: str, quick: bool, bvhio: bool) -> dict | None:
+def model_block(name: str, quick: bool, bvhio: bool, preset: str) -> dict | None:
     try:
         obs, _ = bm.load_observations(name)
     except Exception as exc:  # hamner2013 without ../shared
@@ -249,7 +250,7 @@ def model_block(name: str, quick: bool, bvhio: bool) -> dict | None:
         return None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        gen = bm.BioMotionGenerator().fit(obs)
+        gen = bm.BioMotionGenerator.from_preset(preset).fit(obs)
     speeds = SPEEDS[::2] if quick else SPEEDS
     heights = HEIGHTS[::2] if quick else HEIGHTS
     rows = []
@@ -261,7 +262,7 @@ def model_block(name: str, quick: bool, bvhio: bool) -> dict | None:
                              bvhio=bvhio and k % 12 == 0))
         extremes = extreme_inputs(gen, folder)
     df = pd.DataFrame(rows)
-    return {"model": name, "contact_timing": gen.contact_.source_, "cells": rows,
+    return {"model": name, "preset": preset, "contact_timing": gen.contact_.source_, "cells": rows,
             "worst": worst(df), "extreme_inputs": extremes}
 
 
@@ -290,8 +291,8 @@ def table(result: dict) -> str:
     real = result.get("hands_real_range_H")
     for block in result["models"]:
         w = block["worst"]
-        lines += [f"== {block['model']} ({len(block['cells'])} cells; contact timing from "
-                  f"{block['contact_timing']})",
+        lines += [f"== {block['model']}, {block['preset']} preset ({len(block['cells'])} cells; "
+                  f"contact timing from {block['contact_timing']})",
                   f"slide (mid-stance, / speed)     max {100 * w['slide_fraction_max']:.2f} %"
                   f"   (target <= 3 %)",
                   f"lowest point at mid-stance      max |{100 * w['floor_mid_abs_max_m']:.2f}| cm"
@@ -339,9 +340,12 @@ def main(argv=None) -> int:
     parser.add_argument("--json", action="store_true", help="JSON on stdout, no table")
     parser.add_argument("-o", "--output", help="also write the JSON to this file")
     parser.add_argument("--models", nargs="+", default=["simulated-lab", "hamner2013"])
+    parser.add_argument("--preset", default=bm.DEFAULT_PRESET, choices=list(bm.PRESETS),
+                        help="the generators' preset (default: the library's, %(default)s)")
     args = parser.parse_args(argv)
     start = time.perf_counter()
-    blocks = [b for b in (model_block(m, args.quick, bvhio=True) for m in args.models) if b]
+    blocks = [b for b in (model_block(m, args.quick, True, args.preset) for m in args.models)
+              if b]
     arms = bm.datasets._calibration.DEFAULT_CALIBRATION.parent / "arms.json"
     result = {"models": blocks,
               "hands_real_range_H": json.loads(arms.read_text())["hand_lateral_range_H"],
