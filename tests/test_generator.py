@@ -155,6 +155,16 @@ def test_inputs_unchanged_and_deterministic(cohort):
     assert_allclose(a.affine_coef_, b.affine_coef_)
 
 
+def test_a_refit_decides_the_training_box_again(cohort):
+    """cycle() skips the range-of-motion check when the whole training box is inside the
+    table; that answer belongs to one fit, so a refit must not reuse it."""
+    gen = BioMotionGenerator(pa_iterations=50).fit(cohort)
+    gen.cycle(30, "F", 1.70, 3.5, weight_kg=60)
+    assert "_box_safe" in gen.__dict__
+    gen.fit(cohort.subset(np.arange(len(cohort) // 2)))
+    assert "_box_safe" not in gen.__dict__
+
+
 @pytest.mark.parametrize("kind,pattern,dropped", [
     ("one_sex", "gender does not vary in this cohort \\(only one sex\\)", "gender"),
     ("one_speed", "speed_m_s does not vary in this cohort", "speed_m_s"),

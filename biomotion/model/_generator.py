@@ -712,6 +712,7 @@ class BioMotionGenerator:
         # once (the batch is memory-bound: 10,000 cycles are 288 MB).
         self._affine_aug = np.vstack([coef, self.quadratic_coef_[self._squared], intercept])
         self._kept_mask = np.array([f in self.factors_ for f in FACTORS], dtype=float)
+        self.__dict__.pop("_box_safe", None)  # decided for the map it was computed on
 
     # ------------------------------------------------------------ predict
     def design(self, inputs) -> np.ndarray:
