@@ -170,7 +170,6 @@ class ContactModel:
         grid = (np.linspace(speeds.min(), speeds.max(), 25) if use_speed and np.ptp(speeds) > 0
                 else np.array([float(np.mean(speeds))]))
         ph = model.contact_phases(grid)  # (g, 4): touchdown, toe-off, left strike, left toe-off
-        T = 1.0 / model.stride_frequency(grid)
         y = np.column_stack([0.5 * (ph[:, 1] - ph[:, 0] + ph[:, 3] - ph[:, 2]),
                              ph[:, 2] - ph[:, 0]])
         self.coef_ = np.zeros((6, 2))
@@ -184,7 +183,7 @@ class ContactModel:
         self.n_fitted_ = 0
         return self
 
-    def predict(self, x: np.ndarray, stride_s: float | None = None) -> ContactPhases:
+    def predict(self, x: np.ndarray) -> ContactPhases:
         """Contact phases of one stride from its design row ``x`` (5,)."""
         y = (self.intercept_ + x @ self.coef_[:5]
              + (x[3] - _V_REF) ** 2 * self.coef_[5]).tolist()

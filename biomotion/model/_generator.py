@@ -27,7 +27,7 @@ from ._pca import MotionPCA, _check_fitted
 from ._presets import preset_params
 from ._regression import GENDER_TESTS, ScoreRegression, gender_tests
 from ..steps._cleaning import ROM_LIMITS
-from ._contact import ContactModel
+from ._contact import _MIN_ROWS as _MIN_CONTACT_ROWS, ContactModel
 from ._rom import (RangeOfMotionWarning, RomLimiter, UnusedInputWarning,
                    limit_range_of_motion)
 from ..core._skeleton import N_VARIABLES, VARIABLES, Skeleton
@@ -165,7 +165,7 @@ class Cycle:
         if self.contact is not None:
             return self.contact
         return ContactModel().fit_fallback(np.array([self.inputs["speed_m_s"]]), False) \
-            .predict(np.zeros(5), self.stride_duration_s)
+            .predict(np.zeros(5))
 
     def to_frame(self) -> pd.DataFrame:
         """N rows: ``phase``, the 72 named variables, then the band.
@@ -551,7 +551,7 @@ class BioMotionGenerator:
         # the force-plate means of Hamner & Delp (2013) against speed, with a notice.
         cols = [FACTORS.index(f) for f in kept]
         _, ok = ContactModel.targets(meta)
-        if ok.sum() >= 3:
+        if ok.sum() >= _MIN_CONTACT_ROWS:
             self.contact_ = ContactModel().fit(meta, design, cols,
                                                groups=meta["subject"].astype(str).to_numpy())
             if ok.sum() < len(meta):
@@ -920,9 +920,7 @@ class BioMotionGenerator:
                                                           and pd.isna(sex)) else sex,
                            "weight_kg": weight_kg, "bmi": bmi})
         x = np.array([a or 0.0, h, w, v, g]) * self._kept_mask
-        flat = x @ self.affine_coef_ + self.affine_intercept_
-        if self._squared.size:
-            flat = flat + x[self._squared] ** 2 @ self.quadratic_coef_[self._squared]
+        flat = self.synthesize(x).reshape(-1)  # a fresh row: _limit_pose writes into it
         in_box = all(r[0] <= val <= r[1] for name, val in (("age", a), ("height_m", h),
                                                             ("weight_kg", w), ("speed_m_s", v))
                      if (r := ranges.get(name)) is not None and val is not None)
@@ -939,7 +937,7 @@ class BioMotionGenerator:
                      observed=self.observed_.copy(),
                      band=None if band is None else band.half_width.copy(),
                      band_level=None if band is None else band.level,
-                     contact=self.contact_.predict(x, duration),
+                     contact=self.contact_.predict(x),
                      rom_scale=scale, rom_limited_by=limited_by)
 
     def _training_box_inside(self) -> bool:

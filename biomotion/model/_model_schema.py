@@ -20,7 +20,7 @@ from ..core._errors import DataError
 from ..core._limits import (MAX_COMPONENTS, MAX_OBSERVATIONS, MAX_PA_ITERATIONS, MAX_SAMPLES,
                             MAX_SEED, MAX_STRIDE_S, MIN_SAMPLES, MIN_STRIDE_S)
 from ..core._skeleton import N_VARIABLES, VARIABLES
-from ._generator import FACTORS, INPUT_LIMITS
+from ._generator import FACTORS, INPUT_LIMITS, REGRESSIONS
 from ._parallel import PA_NULLS
 from ._regression import GENDER_TESTS
 
@@ -164,7 +164,7 @@ def check_meta(meta, source: str, format_name: str, format_version: int) -> dict
     p = c.dict("parameters", meta["parameters"], PARAMETERS + (PARAMETERS_V2 if v2 else ())
                + (PARAMETERS_V3 if v3 else ()))
     if v3:
-        c.choice("parameters.regression", p["regression"], ("pls", "mixed"))
+        c.choice("parameters.regression", p["regression"], REGRESSIONS)
         c.number("parameters.band_level", p["band_level"], 0, 1, open_low=True, open_high=True)
         _check_mixed(c, meta["mixed"], p["regression"] == "mixed")
     if v2:

@@ -324,7 +324,6 @@ def _rebuild_mixed(gen: BioMotionGenerator, arrays: dict, mixed: dict) -> None:
     gen.cohorts_ = tuple(mixed["cohorts"])
     gen.cohort_offsets_ = arrays["cohort_offsets"]
     gen.mixed_choice_ = [dict(block) for block in mixed["choice"]]
-    gen.bands_ = {}
     for info, width in zip(mixed["bands"], arrays["band_half_width"]):
         q = float(info["multiplier"])
         gen.bands_[info["cohort"]] = PredictionBand(
