@@ -16,14 +16,14 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..core._ground import GRAVITY, _runs, foot_points
+from ..core._ground import _FOOT_POINTS, GRAVITY, _runs, foot_points
 from ..core._motion import Motion
 from ..core._skeleton import Skeleton
 
 __all__ = ["contact_report", "CONTACT_REPORT_COLUMNS", "FOOT_LANDMARKS"]
 
 #: Points read for each foot (prefixed ``Right``/``Left``), plus ``"COM"``.
-FOOT_LANDMARKS: tuple[str, ...] = ("Heel", "Ball", "ToeTip")
+FOOT_LANDMARKS: tuple[str, ...] = _FOOT_POINTS  # the points core._ground.foot_points builds
 #: Columns of :func:`contact_report`, in order.
 CONTACT_REPORT_COLUMNS: tuple[str, ...] = (
     "side", "kind", "touchdown_s", "toe_off_s", "contact_time_s", "stride_s", "duty_factor",

@@ -439,12 +439,12 @@ def validate(obs: Observations, protocol: str = "loso", *, holdout: Observations
         moving_sd_deg=float(moving_sd_deg),
         flat_variables=flat_names,
         models=model_names,
-        labels=_labels(generators, params, preset, pool_with),
+        labels=_labels(generators, preset, pool_with),
         band_coverage=coverage,
     )
 
 
-def _labels(generators: dict, params: dict, preset: str | None, pool_with: dict) -> dict:
+def _labels(generators: dict, preset: str | None, pool_with: dict) -> dict:
     """Readable names of the models: the generator's preset and regression, the baselines."""
     out = {}
     for name, p in generators.items():
@@ -465,7 +465,7 @@ def _coverage(target: Observations, preds: dict, bands: dict, angles: np.ndarray
               moving: np.ndarray) -> pd.DataFrame:
     """Share of measured held-out samples inside each model's band, per joint group.
 
-    Rows ``model, group, level, n_samples, coverage``: ``group`` is ``"all"``
+    Rows ``model, group, n_samples, coverage``: ``group`` is ``"all"``
     (every scored angle), ``"moving"`` or a :data:`JOINT_GROUPS` name (its
     moving angles).
     """
@@ -746,7 +746,8 @@ class ValidationResults:
             f"{len(angle_vars) - n_flat} angles, the headline; flat curves apart: {n_flat}"
             + (f" ({_short_list(self.flat_variables)})" if n_flat else ""),
         ]
-        table = self.stats().set_index(["metric", "model"])
+        full = self.stats()
+        table = full.set_index(["metric", "model"])
         width = max(len(label) for label in (*self.labels.values(),
                                              *DURATION_MODELS.values())) + 2
 
@@ -794,7 +795,6 @@ class ValidationResults:
                              f"{row.rmse_ms:>10.1f}{row.mae_ms:>10.1f}")
         else:
             lines += ["", "Stride duration: not scored (no measured durations)"]
-        full = self.stats()
         for key, heading, *_ in _METRICS:
             part = full[full["metric"] == key]
             if part["n"].sum() == 0:
