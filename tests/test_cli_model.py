@@ -84,6 +84,20 @@ def test_validate_text_and_json(cohort_csv, capsys):
     assert code == 2 and "unknown preset" in err
 
 
+@pytest.mark.parametrize("argv,message", [
+    (["validate", "--compare", "fancy"], "--compare fancy: unknown preset"),
+    (["validate", "--preset", "paper", "--compare", "default", "--pool-with", "bmc-ric"],
+     "--pool-with needs the mixed model"),
+    (["fit", "--preset", "paper", "--pool-with", "bmc-ric", "-o", "m.npz"],
+     "--pool-with needs the mixed model"),
+])
+def test_argument_errors_come_before_any_data_is_read(tmp_path, capsys, argv, message):
+    missing = tmp_path / "no_such_cohort.csv"  # reading it would be another error
+    argv = [argv[0], missing, *[tmp_path / a if a.endswith(".npz") else a for a in argv[1:]]]
+    code, out, err = _run(capsys, argv)
+    assert code == 2 and message in err and "no_such_cohort" not in err
+
+
 def test_validate_holdout(cohort_csv, tmp_path, capsys):
     other = tmp_path / "other.csv"
     synthetic(n_subjects=2, n_samples=16, seed=5).to_csv(other)

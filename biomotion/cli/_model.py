@@ -196,9 +196,12 @@ def _fit(args) -> int:
 
     inputs = [("the cohort table", Path(args.cohort))] if Path(args.cohort).is_file() else []
     check_outputs([("-o", args.output)], inputs)
-    obs = read_observations(args.cohort, args)
     params = _generator_params(args)
-    data = _pooled(args, obs, params)
+    if args.pool_with and params.get("regression") != "mixed":  # before any data is read
+        raise UsageError("--pool-with needs the mixed model (--preset mixed, the default): "
+                         "the paper's PLS cannot honour each cohort's variables")
+    obs = read_observations(args.cohort, args)
+    data = _pooled(args, obs)
     show = progress(args, "fit")
     if show is not None:
         step5 = ("the mixed model" if params.get("regression") == "mixed"
@@ -223,7 +226,7 @@ def _others(args, obs) -> dict:
         if other.n_samples != obs.n_samples:
             raise UsageError(f"--pool-with {path}: {other.n_samples} samples per stride, but "
                              f"{args.cohort} has {obs.n_samples}; expected the same N")
-        name = Path(path).stem if Path(path).is_file() else str(path)
+        name = _cohort_name(path)
         if name in others or name == _cohort_name(args.cohort):
             raise UsageError(f"--pool-with {path}: the cohort name {name!r} is given twice")
         others[name] = other
@@ -234,15 +237,12 @@ def _cohort_name(path) -> str:
     return Path(path).stem if Path(path).is_file() else str(path)
 
 
-def _pooled(args, obs, params):
+def _pooled(args, obs):
     """The cohort, or it pooled with the --pool-with cohorts (the mixed model only)."""
     from ..model._pooling import pool_cohorts
 
     if not args.pool_with:
         return obs
-    if params.get("regression") != "mixed":
-        raise UsageError("--pool-with needs the mixed model (--preset mixed, the default): "
-                         "the paper's PLS cannot honour each cohort's variables")
     return pool_cohorts({_cohort_name(args.cohort): obs, **_others(args, obs)})
 
 
@@ -310,26 +310,26 @@ def _validate(args) -> int:
 
     if args.progress is None and args.json:
         args.progress = False  # machine-readable output: no progress unless asked
-    obs = read_observations(args.cohort, args)
-    holdout = read_observations(args.holdout, args) if args.holdout else None
-    if holdout is not None and holdout.n_samples != obs.n_samples:
-        raise UsageError(f"--holdout {args.holdout}: {holdout.n_samples} samples per stride, "
-                         f"but {args.cohort} has {obs.n_samples}; expected the same N (rerun "
-                         "'biomotion cycles --samples')")
     from ..model._presets import PRESETS
 
-    compare = ([p for p in PRESETS if p != args.preset] if args.compare is None
-               else list(dict.fromkeys(args.compare)))
+    # the arguments first: a typo is reported before steps 1-3 run on any trial
+    compare = list(PRESETS) if args.compare is None else list(dict.fromkeys(args.compare))
     unknown = [p for p in compare if p not in PRESETS]
     if unknown:
         raise UsageError(f"--compare {' '.join(unknown)}: unknown preset(s); expected among "
                          f"{', '.join(sorted(PRESETS))}")
     compare = [p for p in compare if p != args.preset]
     params = _generator_params(args)
-    others = _others(args, obs) if args.pool_with else {}
-    if others and params.get("regression") != "mixed" and "mixed" not in compare:
+    if args.pool_with and params.get("regression") != "mixed" and "mixed" not in compare:
         raise UsageError("--pool-with needs the mixed model (--preset mixed, the default, or "
                          "--compare mixed)")
+    obs = read_observations(args.cohort, args)
+    holdout = read_observations(args.holdout, args) if args.holdout else None
+    if holdout is not None and holdout.n_samples != obs.n_samples:
+        raise UsageError(f"--holdout {args.holdout}: {holdout.n_samples} samples per stride, "
+                         f"but {args.cohort} has {obs.n_samples}; expected the same N (rerun "
+                         "'biomotion cycles --samples')")
+    others = _others(args, obs)
     with _about(args.cohort, "validate on this cohort"):
         results = validate(obs, args.protocol, holdout=holdout, generator_params=params,
                            preset=args.preset, compare=tuple(compare), pool_with=others,
