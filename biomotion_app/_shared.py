@@ -309,9 +309,14 @@ def validation_key(src: str, n_samples: int, protocol: str, preset: str, pa_iter
     return (src, n_samples, protocol, preset, *settings_used(preset, pa_iterations, seed))
 
 
+def _validation_store():
+    """The server's store of validation runs (one, whatever asks: see _progress_cache)."""
+    return _progress_cache.store("validation", 16)
+
+
 def validation_done(*key) -> bool:
     """Whether the run of :func:`validation_key` ``key`` is stored on this server."""
-    return validation_key(*key) in _progress_cache.store("validation", 16)
+    return validation_key(*key) in _validation_store()
 
 
 def validation(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
@@ -322,7 +327,7 @@ def validation(src: str, n_samples: int, protocol: str, preset: str, pa_iteratio
     ``progress(done, total)`` as in :func:`parallel`; the result is shared.
     """
     key = validation_key(src, n_samples, protocol, preset, pa_iterations, seed)
-    return _progress_cache.store("validation", 16).get_or_compute(
+    return _validation_store().get_or_compute(
         key, lambda p: bm.validate(observations(src, n_samples)[0], protocol, preset=preset,
                                    generator_params=validation_params(*key[3:]), progress=p),
         progress)

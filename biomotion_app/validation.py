@@ -300,14 +300,13 @@ def request_buttons(src: str, protocol: str, pa: int, seed: int, shown) -> None:
                    f"{slow_reason(preset, protocol)}.")
 
 
-def detail_section(src: str, protocol: str, pa: int, seed: int, presets: list[str],
-                   results: dict, obs) -> None:
+def detail_section(results: dict, reports: dict, obs) -> None:
     st.subheader("One model in detail")
     current = sh.model_settings()[0]
+    presets = list(results)
     preset = st.selectbox("Model", presets, index=presets.index(current) if current in presets
                           else 0, key="val_model", format_func=generator_label)
-    res = results[preset]
-    report = sh.validation_report(src, sh.N_SAMPLES, protocol, preset, pa, seed)
+    res, report = results[preset], reports[preset]
     st.code(report["summary"], language=None)
     with st.expander("Every metric, with its SD and percentiles (`res.stats()`)"):
         stats = report["stats"]
@@ -395,7 +394,7 @@ def render() -> None:
     first = next(iter(results.values()))
     comparison_section(reports, first,
                        lambda: request_buttons(src, protocol, pa, seed, results))
-    detail_section(src, protocol, pa, seed, list(results), results, obs)
+    detail_section(results, reports, obs)
 
 
 if __name__ == "__main__":
