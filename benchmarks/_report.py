@@ -24,13 +24,20 @@ def hamner_arguments(description: str, argv=None) -> argparse.Namespace | None:
     return args
 
 
-def emit_json(result: dict, path=None) -> str:
-    """Print ``result`` as indented JSON and, when ``path`` is given, write it atomically."""
+def write_json(result: dict, path=None, **dumps) -> str:
+    """``result`` as indented JSON (``json.dumps`` options in ``dumps``), written
+    atomically to ``path`` when one is given."""
     from biomotion.core._atomic import atomic_write
 
-    text = json.dumps(result, indent=2)
-    print(text)
+    text = json.dumps(result, indent=2, **dumps)
     if path:
         with atomic_write(path) as fh:
             fh.write(text + "\n")
+    return text
+
+
+def emit_json(result: dict, path=None, **dumps) -> str:
+    """Print ``result`` as indented JSON and, when ``path`` is given, write it atomically."""
+    text = write_json(result, path, **dumps)
+    print(text)
     return text

@@ -53,7 +53,7 @@ sys.path.insert(0, str(HERE))
 
 import biomotion as bm  # noqa: E402
 from _independent_fk import bvhio_points, pybvh_points  # noqa: E402
-from _report import emit_json  # noqa: E402
+from _report import emit_json, write_json  # noqa: E402
 
 #: Force-plate contact of real runners (issue 10's table: Hamner et al., 10 runners):
 #: speed (m/s) -> contact time (s), stride (s), flight fraction of the stride.
@@ -355,10 +355,7 @@ def main(argv=None) -> int:
         emit_json(result, args.output)
     else:
         print(table(result))
-        if args.output:
-            from biomotion.core._atomic import atomic_write
-            with atomic_write(args.output) as fh:
-                fh.write(json.dumps(result, indent=2, default=float) + "\n")
+        write_json(result, args.output, default=float)
     return 0
 
 

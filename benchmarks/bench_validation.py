@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import emit_json  # noqa: E402
+from _report import emit_json, write_json  # noqa: E402
 
 import biomotion as bm  # noqa: E402
 from biomotion.evaluation._validation import _centred_gram, _folds, _fold_gram  # noqa: E402
@@ -119,12 +119,7 @@ def main(argv=None) -> None:
         emit_json(report, args.output)
         return
     print(_table(report))
-    if args.output:
-        from biomotion.core._atomic import atomic_write
-        import json
-
-        with atomic_write(args.output) as fh:
-            fh.write(json.dumps(report, indent=2) + "\n")
+    write_json(report, args.output)
 
 
 if __name__ == "__main__":

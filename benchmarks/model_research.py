@@ -21,7 +21,6 @@ deg across the cohort), and over all angles.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -33,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, os.path.dirname(__file__))
+from _report import write_json  # noqa: E402  (benchmarks/, beside this script)
 import biomotion as bm  # noqa: E402
 from biomotion.core._skeleton import TRANSLATION_VARIABLES, VARIABLES  # noqa: E402
 from biomotion.evaluation._validation import (MOVING_SD_DEG, _evaluated, _folds,  # noqa: E402
@@ -227,14 +227,9 @@ def main(argv=None):
                                    "n_runners": int(obs.meta["subject"].nunique()),
                                    "band_coverage": coverage,
                                    "table": table.reset_index().to_dict(orient="records")}
-    text = json.dumps(report, indent=2)
+    text = write_json(report, args.output)
     if args.json:
         print(text)
-    if args.output:
-        from biomotion.core._atomic import atomic_write
-
-        with atomic_write(args.output) as fh:
-            fh.write(text + "\n")
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ import warnings
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small products: threads only contend
 
+from _report import write_json  # noqa: E402  (benchmarks/, beside this script)
 import biomotion as bm  # noqa: E402
 
 COHORTS = ("hamner2013", "simulated-lab", "bmc-ric")
@@ -98,11 +99,7 @@ def main(argv=None) -> None:
             observations[name] = bm.load_observations(name)[0]
     report = [run(c, p, observations) for c in args.cohorts for p in args.protocols]
     print(markdown(report))
-    if args.output:
-        from biomotion.core._atomic import atomic_write
-
-        with atomic_write(args.output) as fh:
-            fh.write(json.dumps({"runs": report, "biomotion": bm.__version__}, indent=2) + "\n")
+    write_json({"runs": report, "biomotion": bm.__version__}, args.output)
 
 
 if __name__ == "__main__":
