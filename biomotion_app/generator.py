@@ -116,14 +116,7 @@ def downloads(cycle) -> None:
                        help="phase, the 72 variables" + (
                            ", then each observed variable's prediction band (v_lower, "
                            "v_upper)" if cycle.band is not None else ""))
-    sh.dictionary_button(csv_columns(cycle), "runner_cycle", "gen_csv")
-
-
-def csv_columns(cycle) -> list[str]:
-    """The columns of ``cycle.to_frame()`` (its CSV), without building the frame."""
-    band = ([f"{v}_{edge}" for v, seen in zip(bm.VARIABLES, cycle.observed) if seen
-             for edge in ("lower", "upper")] if cycle.band is not None else [])
-    return ["phase", *bm.VARIABLES, *band]
+    sh.dictionary_button(cycle.frame_columns(), "runner_cycle", "gen_csv")
 
 
 def band_text(cycle, coverage) -> str:

@@ -90,6 +90,7 @@ def test_cycle_carries_the_band_and_the_csv_holds_it(mixed, tmp_path):
     assert list(table.columns[:73]) == ["phase", *VARIABLES]
     assert list(table.columns[73:75]) == [f"{observed[0]}_lower", f"{observed[0]}_upper"]
     assert len(table.columns) == 73 + 2 * len(observed)
+    assert list(table.columns) == cycle.frame_columns()
     j = VARIABLES.index(observed[0])
     assert_allclose(table[f"{observed[0]}_upper"], cycle.values[:, j] + cycle.band[:, j],
                     rtol=1e-9)
@@ -97,7 +98,8 @@ def test_cycle_carries_the_band_and_the_csv_holds_it(mixed, tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         paper.fit(synthetic_cohort(n_subjects=6))
-    assert paper.cycle(30.0, "F", 1.68, 3.5, weight_kg=60.0).band is None
+    plain = paper.cycle(30.0, "F", 1.68, 3.5, weight_kg=60.0)
+    assert plain.band is None and plain.frame_columns() == list(plain.to_frame().columns)
     assert paper.band() is None
 
 

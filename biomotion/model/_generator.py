@@ -177,13 +177,19 @@ class Cycle:
         df = pd.DataFrame(self.values, columns=list(VARIABLES))
         df.insert(0, "phase", np.arange(self.n_samples) / self.n_samples)
         if self.band is not None:
-            cols = np.flatnonzero(self.observed)
-            names = np.asarray(VARIABLES)[cols]
-            edges = {f"{v}_{side}": edge[:, j] for side, edge in
-                     (("lower", self.lower), ("upper", self.upper)) for v, j in zip(names, cols)}
-            order = [f"{v}_{side}" for v in names for side in ("lower", "upper")]
-            df = pd.concat([df, pd.DataFrame({k: edges[k] for k in order})], axis=1)
+            edges = {"lower": self.lower, "upper": self.upper}
+            band = {}
+            for name in self.frame_columns()[1 + N_VARIABLES:]:
+                variable, side = name.rsplit("_", 1)
+                band[name] = edges[side][:, VARIABLES.index(variable)]
+            df = pd.concat([df, pd.DataFrame(band)], axis=1)
         return df
+
+    def frame_columns(self) -> list[str]:
+        """The columns of :meth:`to_frame` (and of its CSV), without building it."""
+        band = ([f"{v}_{side}" for v, seen in zip(VARIABLES, self.observed) if seen
+                 for side in ("lower", "upper")] if self.band is not None else [])
+        return ["phase", *VARIABLES, *band]
 
     def to_csv(self, path) -> None:
         """Write :meth:`to_frame` atomically (with the band's columns when there is one)."""
