@@ -456,6 +456,12 @@ def _variable_rows() -> dict[str, dict]:
     return {row["code"]: row for row in bm.variable_table().to_dict("records")}
 
 
+def variable_unit(code: str) -> str:
+    """The unit of a motion variable (``"deg"``, or ``"m"`` for the root translations),
+    from the library's name table."""
+    return _variable_rows()[code]["unit"]
+
+
 #: Suffixes of a prediction band's columns (``Cycle.to_frame``: ``code_lower``, ``code_upper``).
 BAND_EDGES = {"_lower": "lower", "_upper": "upper"}
 

@@ -48,7 +48,7 @@ def input_effects(gen, ref: dict, variable: str) -> tuple[dict, pd.DataFrame]:
             curves["woman instead of man"] = sign * (gen.cycle(**{**ref, "sex": other})
                                                      .values[:, j] - base)
     peak = int(np.argmax(np.abs(base)))
-    unit = "m" if variable.startswith("Pelvis.t") else "deg"
+    unit = sh.variable_unit(variable)
     rows = []
     for label, y in curves.items():
         worst = int(np.argmax(np.abs(y)))
@@ -80,7 +80,7 @@ def effects_section(gen, meta: pd.DataFrame) -> None:
                             key="reg_variable", format_func=sh.variable_option)
     ref = reference_runner(meta)
     curves, table = input_effects(gen, ref, variable)
-    unit = "m" if variable.startswith("Pelvis.t") else "deg"
+    unit = sh.variable_unit(variable)
     c2.markdown(
         f"The change of **{bm.variable_name(variable).lower()}** for each input change, "
         f"everything else held at the cohort's median runner ({ref['sex']}, "
