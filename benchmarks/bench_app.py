@@ -12,7 +12,7 @@ Measures, with ``streamlit.testing.v1.AppTest`` driving the real ``app.py``:
    page rerun (any other widget, or a page switch) is reported beside it;
 2. **first page load with a cold cache**: a fresh Python process (empty
    Streamlit caches) runs the first page (Data) once.  The simulated lab's
-   strides come from the committed bundle (``biomotion/datasets/data/simulated-lab/bundle``), so
+   strides come from the committed bundle (``data/simulated-lab/bundle``), so
    the first page needs no simulation; run with ``BIOMOTION_CACHE`` set to an
    empty folder to measure a fresh machine.
 
@@ -32,11 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-APP = ROOT / "app.py"
-sys.path.insert(0, str(ROOT))
+from report import emit_json
 
-from _report import emit_json  # noqa: E402  (benchmarks/, beside this script)
+ROOT = Path(__file__).resolve().parents[1]
+# AppTest runs app.py by its path and, as `streamlit run` does, puts its folder on sys.path,
+# so the app's pages (biomotion_app/, not installed) are found beside it.
+APP = ROOT / "app.py"
 
 # (page file, slider key, values cycled through)
 SLIDERS = {
@@ -44,6 +45,11 @@ SLIDERS = {
                   ("gen_speed_m_s", (2.5, 3.0, 3.5, 4.0))],
     "pca": [("pca_s0", (1.0, -1.0, 2.0, 0.5)), ("pca_s1", (0.5, -2.0, 1.5, 0.0))],
 }
+#: Cases measured: (label, page, radio choices set first).  The Generator page also with a
+#: sampled individual instead of the average runner (issue 21).
+CASES = (("generator", "generator", {}),
+         ("generator, an individual", "generator", {"gen_who": "individual"}),
+         ("pca", "pca", {}))
 TARGET_RERUN_MS = 100.0
 TARGET_COLD_S = 5.0
 
@@ -73,8 +79,11 @@ def rerun_latency(moves: int) -> dict:
     at = AppTest.from_file(str(APP), default_timeout=900)
     at.run()
     out = {}
-    for page, sliders in SLIDERS.items():
+    for label, page, radios in CASES:
+        sliders = SLIDERS[page]
         at.switch_page(f"biomotion_app/{page}.py").run()
+        for key, value in radios.items():
+            at.radio(key=key).set_value(value).run()
         assert not at.exception, [e.value for e in at.exception]
         for key, values in sliders:  # warm every figure path once
             at.slider(key=key).set_value(values[0]).run()
@@ -92,7 +101,7 @@ def rerun_latency(moves: int) -> dict:
         for _ in range(max(5, moves // 4)):  # no widget change: the whole page reruns
             at.run()
         full = 1000 * np.array(durations)
-        out[page] = {"moves": moves, "median_ms": float(np.median(ms)),
+        out[label] = {"moves": moves, "median_ms": float(np.median(ms)),
                      "p95_ms": float(np.percentile(ms, 95)), "max_ms": float(ms.max()),
                      "apptest_wall_median_ms": float(1000 * np.median(walls)),
                      "full_page_rerun_median_ms": float(np.median(full)),
@@ -139,13 +148,13 @@ def main(argv=None) -> int:
         return 0
     cold = cold_first_load()
     rerun = rerun_latency(args.moves)
-    print(f"{'measure':38}{'median':>10}{'p95':>10}{'max':>10}{'target':>10}")
+    print(f"{'measure':46}{'median':>10}{'p95':>10}{'max':>10}{'target':>10}")
     for page, r in rerun.items():
-        print(f"{'rerun after slider move: ' + page:38}{r['median_ms']:>8.0f}ms"
+        print(f"{'rerun after slider move: ' + page:46}{r['median_ms']:>8.0f}ms"
               f"{r['p95_ms']:>8.0f}ms{r['max_ms']:>8.0f}ms{'<=100ms':>10}")
-        print(f"{'full page rerun: ' + page:38}{r['full_page_rerun_median_ms']:>8.0f}ms"
+        print(f"{'full page rerun: ' + page:46}{r['full_page_rerun_median_ms']:>8.0f}ms"
               f"{r['full_page_rerun_p95_ms']:>8.0f}ms{'':>10}{'':>10}")
-    print(f"{'first page load, cold cache (Data)':38}{'':>10}{'':>10}"
+    print(f"{'first page load, cold cache (Data)':46}{'':>10}{'':>10}"
           f"{cold['script_s']:>9.2f}s{'<=5s':>10}")
     ok = (all(r["p95_ms"] <= TARGET_RERUN_MS for r in rerun.values())
           and cold["script_s"] <= TARGET_COLD_S)

@@ -47,10 +47,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from report import emit_json
 
-from _report import emit_json  # noqa: E402  (benchmarks/, beside this script)
+ROOT = Path(__file__).resolve().parents[1]
 
 TARGET_SLIDER_P95_MS = 250.0
 TARGET_VALIDATION_S = 5.0

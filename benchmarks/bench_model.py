@@ -32,6 +32,7 @@ import pandas as pd
 
 import biomotion
 from biomotion import BioMotionGenerator, Observations, validate
+from report import write_json
 
 N_SAMPLES = 50
 SPEEDS = (2.5, 3.0, 3.5, 4.0, 4.5, 5.0)
@@ -123,7 +124,7 @@ def bench_fit(obs: Observations, repeat: int, pa_iterations: int = 1000) -> tupl
 
     def fit():
         nonlocal gen
-        gen = BioMotionGenerator(pa_iterations=pa_iterations).fit(obs)
+        gen = BioMotionGenerator.from_preset("pls-runner", pa_iterations=pa_iterations).fit(obs)
 
     seconds = best(fit, repeat)
     return row("fit (PA %d iterations)" % pa_iterations, f"{obs.n_observations} obs",
@@ -208,7 +209,7 @@ def child_fit(n_obs: int) -> dict:
     obs = synthetic_cohort(n_obs)
     data_mb = _vm("VmRSS")
     t0 = time.perf_counter()
-    gen = BioMotionGenerator(pa_iterations=1000).fit(obs)
+    gen = BioMotionGenerator.from_preset("pls-runner", pa_iterations=1000).fit(obs)
     seconds = time.perf_counter() - t0
     peak = _vm("VmHWM") or resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     floor = svd_floor(obs, 1)
@@ -294,12 +295,7 @@ def main(argv=None) -> int:
                           "load_average": os.getloadavg(),
                           "blas_threads": _blas_threads()},
               "quick": args.quick, "results": rows}
-    text = json.dumps(report, indent=2)
-    if args.output:
-        from biomotion.core._atomic import atomic_write
-
-        with atomic_write(args.output) as fh:
-            fh.write(text + "\n")
+    text = write_json(report, args.output)
     print(text if args.json else format_table(rows))
     return 0
 

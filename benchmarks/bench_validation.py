@@ -20,19 +20,13 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import sys
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import emit_json, write_json  # noqa: E402
-
-import biomotion as bm  # noqa: E402
-from biomotion.evaluation._validation import _centred_gram, _folds, _fold_gram  # noqa: E402
-from biomotion.model import _parallel  # noqa: E402
+import biomotion as bm
+from report import emit_json, write_json  # benchmarks/, beside this script
 
 TARGETS = {"loo": 1.0, "loso": 0.5}
 
@@ -52,21 +46,24 @@ def _best_with_cpu(fn, repeat: int) -> tuple[float, float]:
 
 
 def _floor(obs, protocol: str, repeat: int) -> float:
-    gram = _centred_gram(obs.W.reshape(len(obs), -1))
-    folds = [_fold_gram(gram, train) for train, _ in _folds(obs, protocol)]
-    return _best(lambda: [np.linalg.eigh(G) for G in folds], repeat)
+    flat = obs.W.reshape(len(obs), -1)
+    grams = []
+    for train, _ in bm.folds(obs, protocol):
+        Xc = flat[train] - flat[train].mean(axis=0)
+        grams.append(Xc @ Xc.T)
+    return _best(lambda: [np.linalg.eigh(G) for G in grams], repeat)
 
 
 def run(repeat: int = 5, matched: bool = False) -> dict:
     obs, _ = bm.load_observations("simulated-lab")
     rows = []
-    cases = [("default", p) for p in ("loo", "loso")] + [("paper", "loo"), ("paper", "loso")]
+    cases = [("pls-runner", p) for p in ("loo", "loso")] + [("paper", "loo"), ("paper", "loso")]
     if matched:
         cases.append(("matched", "loso"))
     for preset, protocol in cases:
         def once(cold):
             if cold:
-                _parallel._CURVES.clear()
+                bm.clear_random_curves()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 bm.validate(obs, protocol, preset=preset)
@@ -91,12 +88,12 @@ def run(repeat: int = 5, matched: bool = False) -> dict:
 
 
 def _table(report: dict) -> str:
-    lines = [f"{'preset':9}{'protocol':9}{'cold s':>9}{'warm s':>9}{'cpu s':>8}{'floor s':>9}"
+    lines = [f"{'preset':11}{'protocol':9}{'cold s':>9}{'warm s':>9}{'cpu s':>8}{'floor s':>9}"
              f"{'x floor':>9}{'target':>8}  met"]
     for r in report["results"]:
         target = "-" if r["target_s"] is None else f"{r['target_s']:g} s"
         met = "-" if r["met"] is None else ("yes" if r["met"] else "NO")
-        lines.append(f"{r['preset']:9}{r['protocol']:9}{r['cold_s']:9.3f}{r['warm_s']:9.3f}"
+        lines.append(f"{r['preset']:11}{r['protocol']:9}{r['cold_s']:9.3f}{r['warm_s']:9.3f}"
                      f"{r['warm_cpu_s']:8.3f}{r['floor_s']:9.3f}{r['cold_x_floor']:9.1f}"
                      f"{target:>8}  {met}")
     load = ", ".join(f"{x:.1f}" for x in report["machine"]["load_average"])

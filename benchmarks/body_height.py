@@ -27,10 +27,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-
-from _report import emit_json, hamner_arguments  # noqa: E402  (benchmarks/, beside this script)
-import biomotion as bm  # noqa: E402
-from biomotion.core._skeleton import SEGMENTS  # noqa: E402
+import biomotion as bm
+from biomotion import SEGMENTS
+from report import emit_json, hamner_arguments
 
 BODIES = ((1.75, 3.5), (1.62, 2.5), (1.88, 4.5))
 
@@ -67,7 +66,7 @@ def written() -> pd.DataFrame:
     obs, _ = bm.load_observations("hamner2013")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        gen = bm.BioMotionGenerator().fit(obs)
+        gen = bm.BioMotionGenerator.from_preset("pls-runner").fit(obs)
         cycles = [(h, v, gen.cycle(age=30, sex="M", height_m=h, weight_kg=70, speed_m_s=v))
                   for h, v in BODIES]
     meta = obs.meta

@@ -13,8 +13,10 @@ never influences a choice.
 
 Cohorts: ``hamner2013`` (needs ../shared/datasets), ``simulated-lab`` and
 ``bmc-ric``.  The registration candidate needs the toe-off and left-strike
-phases of steps 1-3, so it runs on the first two.  Metrics as
-:func:`biomotion.validate`: the headline SEM over the moving angles (SD >= 1
+phases of steps 1-3, so it runs on the first two.  Each candidate is a small
+estimator (``fit(obs) -> self``, ``predict(meta)``, ``label``) handed to
+:func:`biomotion.validate` as a baseline, so every figure is the library's own
+scoring on the library's folds: the headline SEM over the moving angles (SD >= 1
 deg across the cohort), and over all angles.
 """
 
@@ -22,62 +24,60 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
-import time
 import warnings
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small products: threads only contend
 
-import numpy as np
-import pandas as pd
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from sklearn.base import BaseEstimator  # noqa: E402
 
-sys.path.insert(0, os.path.dirname(__file__))
-from _report import write_json  # noqa: E402  (benchmarks/, beside this script)
 import biomotion as bm  # noqa: E402
-from biomotion.core._skeleton import TRANSLATION_VARIABLES, VARIABLES  # noqa: E402
-from biomotion.evaluation._validation import (MOVING_SD_DEG, _evaluated, _folds,  # noqa: E402
-                                              _least_squares, _numeric_inputs, _score)
-from biomotion.model._mixed_cycles import inputs_from_meta  # noqa: E402
+from report import write_json  # noqa: E402  (benchmarks/, beside this script)
 
-_IS_T = np.isin(VARIABLES, TRANSLATION_VARIABLES)
 LANDMARKS = ("toe_off_phase", "left_strike_phase", "left_toe_off_phase")
 
 
 # ----------------------------------------------------------------------------- candidates
 
-def mean_cycle(train, meta):
-    return np.broadcast_to(train.W.mean(0), (len(meta),) + train.W.shape[1:])
+class Generator(BaseEstimator):
+    """A generator preset (with overrides) as a candidate."""
+
+    def __init__(self, preset="paper", params=None):
+        self.preset = preset
+        self.params = params
+
+    @property
+    def label(self):
+        return f"{self.preset} preset {self.params or ''}".strip()
+
+    def fit(self, obs):
+        self.gen_ = bm.BioMotionGenerator.from_preset(self.preset, **(self.params or {})).fit(obs)
+        return self
+
+    def predict(self, meta):
+        return self.gen_.predict(meta[["age", "sex", "height_m", "weight_kg", "speed_m_s"]]
+                                 if "age" in self.gen_.factors_ else
+                                 meta[["sex", "height_m", "weight_kg", "speed_m_s"]])
 
 
-def _ls(train, meta, columns=None):
-    x, xt = _numeric_inputs(train.meta), _numeric_inputs(meta)
-    if columns is not None:
-        x, xt = x[:, columns], xt[:, columns]
-    flat = _least_squares(x, train.W.reshape(len(train), -1), xt)
-    return flat.reshape((len(meta),) + train.W.shape[1:])
+class Mixed(BaseEstimator):
+    """The mixed model of the cycles, directly (``bm.MixedCycleModel``)."""
 
+    def __init__(self, degrees=(1, 2), symmetry=True):
+        self.degrees = degrees
+        self.symmetry = symmetry
 
-def least_squares_speed(train, meta):
-    return _ls(train, meta, [4])
+    @property
+    def label(self):
+        return f"mixed model, degrees {self.degrees}, symmetry {self.symmetry}"
 
+    def fit(self, obs):
+        self.model_ = bm.MixedCycleModel(degrees=self.degrees, symmetry=self.symmetry).fit(obs)
+        return self
 
-def least_squares(train, meta):
-    return _ls(train, meta)
-
-
-def _generator(preset, **params):
-    def predict(train, meta):
-        gen = bm.BioMotionGenerator.from_preset(preset, **params).fit(train)
-        cols = ["sex", "height_m", "weight_kg", "speed_m_s"] + (["age"] if "age" in gen.factors_
-                                                                 else [])
-        return gen.predict(meta[cols])
-    return predict
-
-
-def _mixed(**params):
-    def predict(train, meta):
-        return bm.MixedCycleModel(**params).fit(train).predict(meta)
-    return predict
+    def predict(self, meta):
+        return self.model_.predict(meta)
 
 
 _KS = (1, 2, 3, 4, 6, 8, 12, 16, None)
@@ -91,18 +91,27 @@ def _within_on_pcs(W, X, groups, k):
     return lambda Xn: reg.predict(Xn) @ Vt + mu
 
 
-def pcs_by_cv(train, meta):
+class PCsByCV(BaseEstimator):
     """Within-runner speed effect on the first k PCs, k by inner leave-one-runner-out CV."""
-    X, g = inputs_from_meta(train.meta), train.meta["subject"].to_numpy()
-    Y = train.W.reshape(len(train), -1)
-    err = np.zeros(len(_KS))
-    for s in np.unique(g):
-        tr, te = g != s, g == s
-        for a, k in enumerate(_KS):
-            err[a] += ((_within_on_pcs(train.W[tr], X[tr], g[tr], k)(X[te]) - Y[te]) ** 2).sum()
-    k = _KS[int(np.argmin(err))]
-    pred = _within_on_pcs(train.W, X, g, k)(inputs_from_meta(meta))
-    return pred.reshape((len(meta),) + train.W.shape[1:])
+
+    label = "within-runner speed on k PCs (k by inner CV)"
+
+    def fit(self, obs):
+        X, g = bm.design_matrix(obs.meta), obs.meta["subject"].to_numpy()
+        Y = obs.W.reshape(len(obs), -1)
+        err = np.zeros(len(_KS))
+        for s in np.unique(g):
+            tr, te = g != s, g == s
+            for a, k in enumerate(_KS):
+                err[a] += ((_within_on_pcs(obs.W[tr], X[tr], g[tr], k)(X[te]) - Y[te]) ** 2
+                           ).sum()
+        self.k_ = _KS[int(np.argmin(err))]
+        self.predict_ = _within_on_pcs(obs.W, X, g, self.k_)
+        self.shape_ = obs.W.shape[1:]
+        return self
+
+    def predict(self, meta):
+        return self.predict_(bm.design_matrix(meta)).reshape((len(meta),) + self.shape_)
 
 
 def _periodic(W, t):
@@ -118,85 +127,70 @@ def _warp(src, dst, s):
     return np.interp(s, np.r_[0, dst, 1], np.r_[0, src, 1])
 
 
-def registered(train, meta):
+class Registered(BaseEstimator):
     """Landmark registration at toe-off, left strike and left toe-off; the warp from speed.
 
     Strides are registered to the training mean landmarks; the registered
     cycles and the landmarks are each predicted by least squares on speed, and
     the predicted cycle is warped back to the predicted landmarks.
     """
-    N = train.W.shape[1]
-    s = np.arange(N) / N
-    L = train.meta[list(LANDMARKS)].to_numpy(float)
-    T = L.mean(0)
-    R = np.stack([_periodic(w, _warp(l, T, s)) for w, l in zip(train.W, L)])
-    v = _numeric_inputs(train.meta)[:, [4]]
-    vt = _numeric_inputs(meta)[:, [4]]
-    Rh = _least_squares(v, R.reshape(len(R), -1), vt).reshape((len(meta),) + R.shape[1:])
-    Lh = _least_squares(v, L, vt)
-    return np.stack([_periodic(r, _warp(T, l, s)) for r, l in zip(Rh, Lh)])
+
+    label = "landmark registration, least squares on speed"
+
+    def fit(self, obs):
+        N = obs.W.shape[1]
+        self.s_ = np.arange(N) / N
+        L = obs.meta[list(LANDMARKS)].to_numpy(float)
+        self.T_ = L.mean(0)
+        R = np.stack([_periodic(w, _warp(l, self.T_, self.s_)) for w, l in zip(obs.W, L)])
+        self.cycles_ = bm.LeastSquares(("speed_m_s",)).fit(
+            bm.Observations(R, obs.meta, obs.observed))
+        v = bm.design_matrix(obs.meta)[:, [3]]
+        A = np.column_stack([np.ones(len(v)), v])
+        self.landmark_coef_ = np.linalg.lstsq(A, L, rcond=None)[0]
+        return self
+
+    def predict(self, meta):
+        v = bm.design_matrix(meta)[:, [3]]
+        Rh = self.cycles_.predict(meta)
+        Lh = np.column_stack([np.ones(len(v)), v]) @ self.landmark_coef_
+        return np.stack([_periodic(r, _warp(self.T_, l, self.s_)) for r, l in zip(Rh, Lh)])
 
 
-BASELINES = {"mean_cycle": mean_cycle, "least_squares_speed": least_squares_speed,
-             "least_squares": least_squares}
 CANDIDATES = {
-    "paper": _generator("paper"),
-    "paper_subject_cv": _generator("paper", pls_cv="subject", select_inputs=True),
-    "mixed_linear": _mixed(degrees=(1,), symmetry=False),
-    "mixed_symmetric": _mixed(degrees=(1,)),
-    "mixed": _mixed(),
-    "pcs_by_cv": pcs_by_cv,
-    "registered": registered,
+    "paper_subject_cv": Generator("paper", {"pls_cv": "subject", "select_inputs": True}),
+    "mixed_linear": Mixed(degrees=(1,), symmetry=False),
+    "mixed_symmetric": Mixed(degrees=(1,)),
+    "pcs_by_cv": PCsByCV(),
+    "registered": Registered(),
 }
+_COLUMNS = {"sem_moving": "sem_per_curve_deg", "sem_all": "sem_per_curve_deg_all",
+            "rmse_moving": "rmse_per_curve_deg", "icc_curve": "icc_per_curve",
+            "icc_observation": "icc_per_observation"}
 
 
 # ----------------------------------------------------------------------------- scoring
 
-def _coverage(train, test, pred):
-    band = bm.MixedCycleModel().fit(train).band()
-    lo, hi = band.bounds(pred)
-    inside = (test.W >= lo) & (test.W <= hi)
-    return inside[..., test.observed & ~_IS_T]
+def evaluate(obs, candidates):
+    """Leave-one-runner-out: the mixed generator, the paper's, every candidate and baseline.
 
-
-def evaluate(obs, models):
-    """Leave-one-runner-out predictions of every model, scored; the mixed model's band coverage."""
-    folds = _folds(obs, "loso")
-    keep, _ = _evaluated(obs, obs)
-    moving = keep & ~_IS_T & (obs.W.std(axis=(0, 1)) >= MOVING_SD_DEG)
-    preds = {m: np.zeros(obs.W.shape) for m in models}
-    fold_of = np.zeros(len(obs), int)
-    inside, seconds = [], {m: 0.0 for m in models}
-    for i, (tr, te) in enumerate(folds):
-        train, test = obs.subset(tr), obs.subset(te)
-        meta = obs.meta.iloc[te].reset_index(drop=True)
-        for name, fn in models.items():
-            t0 = time.perf_counter()
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                preds[name][te] = fn(train, meta)
-            seconds[name] += time.perf_counter() - t0
-        if "mixed" in models:
-            inside.append(_coverage(train, test, preds["mixed"][te]))
-        fold_of[te] = i
-    rows = []
-    for name in models:
-        po, pc = _score(name, obs.W, preds[name], obs.meta, fold_of, keep, moving)
-        a = pc[pc["kind"] == "angle"]
-        m = a[a["moving"]]
-        rows.append({"model": name, "sem_moving": m["sem"].mean(), "sem_all": a["sem"].mean(),
-                     "rmse_moving": m["rmse"].mean(), "icc_curve": m["icc"].mean(),
-                     "icc_observation": po["icc"].mean(), "seconds": seconds[name]})
-    table = pd.DataFrame(rows).set_index("model")
-    for b in BASELINES:
+    Returns the table (one row per model) and the mixed model's band coverage over every
+    scored angle sample.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = bm.validate(obs, "loso", preset="mixed", compare=("paper",),
+                          baselines={**bm.BASELINES, **candidates})
+    stats = res.stats().set_index(["metric", "model"])["mean"]
+    table = pd.DataFrame({col: [stats[(metric, m)] for m in res.models]
+                          for col, metric in _COLUMNS.items()},
+                         index=pd.Index(["mixed" if m == "generator" else m
+                                         for m in res.models], name="model"))
+    table["seconds"] = [res.seconds[m] for m in res.models]
+    for b in bm.BASELINES:
         table[f"vs_{b}"] = table["sem_moving"] / table.loc[b, "sem_moving"]
-    coverage = float(np.concatenate(inside).mean()) if inside else float("nan")
-    return table, coverage
-
-
-def _cohort(name):
-    obs, _ = bm.load_observations(name)
-    return obs
+    cover = res.band_coverage.set_index(["model", "group"])["coverage"]
+    return table, float(cover[("generator", "all")])
 
 
 def main(argv=None):
@@ -210,14 +204,12 @@ def main(argv=None):
     report = {"protocol": "leave-one-runner-out (nested: every choice inside the fit)",
               "cohorts": {}}
     for name in args.cohorts:
-        obs = _cohort(name)
-        models = dict(BASELINES)
-        for key, fn in CANDIDATES.items():
-            if key == "registered" and not np.isfinite(
-                    obs.meta.reindex(columns=list(LANDMARKS)).to_numpy(float)).all():
-                continue
-            models[key] = fn
-        table, coverage = evaluate(obs, models)
+        obs, _ = bm.load_observations(name)
+        has_landmarks = np.isfinite(obs.meta.reindex(columns=list(LANDMARKS)).to_numpy(float)
+                                    ).all()
+        candidates = {k: c for k, c in CANDIDATES.items()
+                      if k != "registered" or has_landmarks}
+        table, coverage = evaluate(obs, candidates)
         if not args.json:
             print(f"\n{name}: {len(obs)} strides, {obs.meta['subject'].nunique()} runners; "
                   f"the mixed model's 90 % band covers {100 * coverage:.1f} % of held-out "

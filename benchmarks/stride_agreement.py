@@ -29,9 +29,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-
-from _report import emit_json, hamner_arguments  # noqa: E402  (benchmarks/, beside this script)
-import biomotion as bm  # noqa: E402
+import biomotion as bm
+from report import emit_json, hamner_arguments
 
 FRACTIONS = np.round(np.arange(0.30, 0.701, 0.05), 2)
 CLEARANCES_S = np.round(np.arange(0.003, 0.0111, 0.001), 3)

@@ -29,6 +29,7 @@ import streamlit as st
 
 import biomotion as bm
 from biomotion_app import _progress_cache
+from biomotion_app._markdown import literal
 from biomotion_app._progress_cache import Progress
 
 DEFAULT_COHORT = "simulated-lab"
@@ -45,9 +46,9 @@ PRESET_KEY = "model_preset"
 #: Validation page validates at once under leave-one-runner-out; the others (e.g.
 #: ``"matched"``, whose parallel-analysis null is simulated again in every validation
 #: fold: minutes) are validated on request only.
-INTERACTIVE_PRESETS = ("mixed", "default", "paper")
-#: The app's model: the library's default, the best under leave-one-runner-out
-#: (``bm.DEFAULT_PRESET``, the ``mixed`` preset; docs/validation.md).
+INTERACTIVE_PRESETS = ("mixed", "pls-runner", "paper")
+#: The app's model: the library's default (``bm.DEFAULT_PRESET``, the ``mixed`` preset;
+#: docs/validation.md says how it compares with the baselines).
 DEFAULT_PRESET = bm.DEFAULT_PRESET
 #: The paper's method, which the step-by-step pages (PCA, parallel analysis,
 #: regression) explain; shown there when the model in use has no PLS step.
@@ -101,11 +102,13 @@ def sidebar() -> None:
         with st.expander("Model settings"):
             st.selectbox("Method (preset)", INTERACTIVE_PRESETS, key=PRESET_KEY,
                          format_func=preset_label,
-                         help="mixed: beyond the paper, the best on runners the model never "
-                              "saw (speed effects within runners, body inputs shrunk), with a "
-                              "90 % prediction band; paper: the published method (PCA + PLS, "
+                         help="mixed (the default): beyond the paper, speed effects within "
+                              "runners, body inputs shrunk, with 90 % prediction bands; on "
+                              "runners it never saw, better than the paper's method and "
+                              "indistinguishable from the strongest simple baselines "
+                              "(Validation page); paper: the published method (PCA + PLS, "
                               "gender terms where the trial-level ANOVA of Table 2 is "
-                              "significant); default: the paper's method with gender terms "
+                              "significant); pls-runner: the paper's method with gender terms "
                               "only where a runner-level test finds them. Used by every page.")
             st.number_input("Parallel-analysis iterations", min_value=10, max_value=5000,
                             value=DEFAULT_PA_ITERATIONS, step=10, key=PA_KEY,
@@ -126,9 +129,9 @@ def source() -> str:
 
 def preset_label(name: str) -> str:
     """How a preset reads in a widget."""
-    return {"mixed": "mixed (best on new runners, with a 90 % band)",
+    return {"mixed": "mixed (the default: speed within runners, with a 90 % band)",
             "paper": "paper (the published method, as published)",
-            "default": "default (the paper's method, runner-level gender test)",
+            "pls-runner": "pls-runner (the paper's method, runner-level gender test)",
             "matched": "matched (parallel-analysis null with the data's variances)"
             }.get(name, name)
 
@@ -206,7 +209,7 @@ def settings_free(preset: str) -> bool:
     """Whether the parallel-analysis iterations and seed leave ``preset``'s fit unchanged:
     a mixed model predicts from every PC with no random step, so neither changes its
     cycles, bands or validation (tests/test_generator_mixed.py checks it)."""
-    return bm.preset_params(preset).get("regression", "pls") == "mixed"
+    return not bm.step5_class(bm.preset_params(preset)).per_pc
 
 
 def settings_used(preset: str, pa_iterations: int, seed: int) -> tuple[int, int]:
@@ -247,7 +250,7 @@ def step_by_step_settings() -> tuple[tuple[str, int, int], str]:
     unless it has no PLS step (``regression="mixed"``), then the paper preset's fit with
     the same iterations and seed."""
     preset, pa, seed = model_settings()
-    if bm.preset_params(preset).get("regression", "pls") == "pls":
+    if bm.step5_class(bm.preset_params(preset)).per_pc:
         return (preset, pa, seed), ""
     return (PAPER_PRESET, pa, seed), (
         f"The model in use (*{preset}*) has no PLS step: this section shows the *paper* "
@@ -329,26 +332,33 @@ def validation(src: str, n_samples: int, protocol: str, preset: str, pa_iteratio
     key = validation_key(src, n_samples, protocol, preset, pa_iterations, seed)
     return _validation_store().get_or_compute(
         key, lambda p: bm.validate(observations(src, n_samples)[0], protocol, preset=preset,
-                                   generator_params=validation_params(*key[3:]), progress=p),
+                                   generator_params=validation_params(*key[3:]), progress=p,
+                                   sample_seed=SAMPLE_SEED),
         progress)
 
 
+#: Seed of the sampled individuals a validation run draws for each held-out observation
+#: (``ValidationResults.samples``: the quiz's synthetic runners).
+SAMPLE_SEED = 0
+
+
 #: Metrics of ``ValidationResults.stats`` whose per-model table the Validation page shows.
-VALIDATION_METRICS = ("sem_per_curve_deg", "icc_per_curve", "rmse_per_curve_deg",
+VALIDATION_METRICS = ("rmse_per_curve_deg", "sem_per_curve_deg", "icc_per_curve",
                       "icc_per_observation")
 
 
 def band_coverage(src: str, n_samples: int, preset: str, pa_iterations: int,
-                  seed: int) -> pd.Series | None:
-    """Measured coverage of the generator's prediction band on held-out runners, by
-    ``ValidationResults.band_coverage`` group (``all``, ``moving``, hip, ..., arms), from
-    the leave-one-runner-out validation of these settings; None when that validation has
-    not run on this server (nothing is computed here), empty when the model has no band."""
+                  seed: int) -> pd.DataFrame | None:
+    """Measured coverage of the generator's prediction bands on held-out runners: the rows
+    of ``ValidationResults.band_coverage`` (``kind``, ``group``, ``coverage``, ``ci_low``,
+    ...) indexed by (kind, group), from the leave-one-runner-out validation of these
+    settings; None when that validation has not run on this server (nothing is computed
+    here), empty when the model has no band."""
     key = validation_key(src, n_samples, "loso", preset, pa_iterations, seed)
     if not validation_done(*key):
         return None
     cov = validation(*key).band_coverage
-    return cov[cov["model"] == "generator"].set_index("group")["coverage"]
+    return cov[cov["model"] == "generator"].set_index(["kind", "group"])
 
 
 @st.cache_data(show_spinner=False, max_entries=16)
@@ -359,7 +369,9 @@ def validation_report(src: str, n_samples: int, protocol: str, preset: str,
     model's mean and its ratio to each baseline, for :data:`VALIDATION_METRICS`),
     ``groups`` (mean SEM, RMSE and ICC per curve of the moving angles by model and joint
     group: columns ``model, group, sem, rmse, icc``), ``coverage``
-    (``res.band_coverage``), ``duration`` (stride-duration accuracy) and ``worst``
+    (``res.band_coverage``), ``comparisons`` (``res.comparisons()``: each model against
+    each baseline by RMSE, with its interval over runners), ``duration`` (stride-duration
+    accuracy) and ``worst``
     (held-out observations by the mean RMSE of their moving angle curves, deg, worst
     first).  Call after :func:`validation`."""
     res = validation(src, n_samples, protocol, preset, pa_iterations, seed)
@@ -375,8 +387,8 @@ def validation_report(src: str, n_samples: int, protocol: str, preset: str,
         ["observation", "subject", "trial", "rmse_deg", "sem_mean", "icc"]]
     return {"summary": res.summary(), "stats": res.stats(),
             "tables": {m: res.table(m) for m in VALIDATION_METRICS}, "groups": groups,
-            "coverage": res.band_coverage.copy(), "duration": res.duration_stats(),
-            "worst": worst}
+            "comparisons": res.comparisons(), "coverage": res.band_coverage.copy(),
+            "duration": res.duration_stats(), "worst": worst}
 
 
 @st.cache_data(show_spinner="Checking how the retained count moves with the settings...",
@@ -462,13 +474,17 @@ def variable_unit(code: str) -> str:
     return _variable_rows()[code]["unit"]
 
 
-#: Suffixes of a prediction band's columns (``Cycle.to_frame``: ``code_lower``, ``code_upper``).
-BAND_EDGES = {"_lower": "lower", "_upper": "upper"}
+#: Suffixes of the prediction bands' columns (``Cycle.to_frame``: ``code_pointwise_lower``,
+#: ``code_wholecurve_upper``, ...) and what each is.
+BAND_EDGES = {f"_{kind}_{side}": f"{side} edge of the {what} 90 % prediction band"
+              for kind, what in (("pointwise", "pointwise"), ("wholecurve", "whole-curve"))
+              for side in ("lower", "upper")}
 
 
 def _variable_of(column: str) -> tuple[str, str, str]:
-    """(variable code, sample, band edge) of a CSV column: ``code``, ``code@sample`` or
-    ``code_lower`` / ``code_upper``; the code is "" when the column is no variable's."""
+    """(variable code, sample, band edge) of a CSV column: ``code``, ``code@sample`` or a
+    band's edge (``code_pointwise_lower``, ...); the code is "" when the column is no
+    variable's."""
     code, _, sample = column.partition("@")
     rows = _variable_rows()
     if code not in rows:
@@ -481,15 +497,15 @@ def _variable_of(column: str) -> tuple[str, str, str]:
 
 def data_dictionary(columns) -> pd.DataFrame | None:
     """What each motion-variable column of a CSV means (``code``, ``code@sample``, or a
-    prediction band's edge ``code_lower`` / ``code_upper``), from the library's name
-    table; None when no column is a variable."""
+    prediction band's edge ``code_pointwise_lower``, ...), from the library's name table;
+    None when no column is a variable."""
     table = _variable_rows()
     rows = []
     for col in map(str, columns):
         code, sample, edge = _variable_of(col)
         if code:
             row = table[code]
-            band = f"{edge} edge of the prediction band (Cycle.{edge})" if edge else ""
+            band = edge
             rows.append({"column": col, "variable": code, "sample": sample,
                          "name": row["name"], "unit": row["unit"], "positive": row["positive"],
                          "note": "; ".join(filter(None, (band, row["note"])))})
@@ -563,15 +579,15 @@ def run_page(body: Callable[[], None]) -> None:
         body()
     except (bm.DataError, ValueError, KeyError, OSError, IndexError) as exc:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-        st.error(public_text(f"{message}"))
+        st.error(literal(public_text(f"{message}")))
         table = problems_table(exc)
         if table is not None:
             st.dataframe(table.map(lambda v: public_text(v) if isinstance(v, str) else v),
                          hide_index=True)
     except Exception as exc:  # noqa: BLE001 - the page must not show a traceback
         traceback.print_exc(file=sys.stderr)
-        st.error(public_text(f"Unexpected {type(exc).__name__}: {exc}. The details are in the "
-                             "server log; please report this."))
+        st.error(literal(public_text(f"Unexpected {type(exc).__name__}: {exc}. The details are "
+                                     "in the server log; please report this.")))
 
 
 def fragment(func: Callable) -> Callable:
@@ -616,7 +632,7 @@ def in_place(cycle, n_cycles: int = 1, frames_per_sample: int = 1
              ) -> tuple[bm.Motion, bm.Motion]:
     """A synthesised cycle as the 3-D runner plays it, and the motion it comes from.
 
-    ``cycle.to_motion`` (the root from contact, as in the BVH: stance feet on the floor,
+    ``cycle.to_motion`` (as in the BVH: the model's pelvis path, stance feet locked on the floor,
     ballistic flights) of ``n_cycles`` cycles at ``frames_per_sample`` frames per stride
     sample; ``n_cycles * frames_per_sample * N`` frames hold exactly ``n_cycles`` cycles, so
     the first ``frames_per_sample * N`` are one cycle that loops seamlessly.  Returns
@@ -643,14 +659,47 @@ def synthesised_motion(values: np.ndarray, stride_s: float, height_m: float,
     return in_place(cycle)[0]
 
 
+def crowd_loop(cycles, window_s: float = 4.0, fps: float = 30.0) -> list[bm.Motion]:
+    """Sampled runners as the crowd view plays them: each in place, the same frames.
+
+    Each runner holds a whole number of its strides in about ``window_s`` (its cadence
+    off by at most half a stride over the window, a few per cent), at the same frame count
+    and frame time, so the crowd loops together without a jump.
+    """
+    n_frames = int(round(window_s * fps))
+    out = []
+    for cycle in cycles:
+        k = max(1, int(round(window_s / cycle.stride_duration_s)))
+        motion = cycle.to_motion(n_cycles=k, fps=n_frames / (k * cycle.stride_duration_s))
+        values = motion.values.copy()
+        values[:, 0] -= float(cycle.inputs["speed_m_s"]) * motion.frame_time \
+            * np.arange(motion.n_frames)
+        out.append(bm.Motion(values, 1.0 / fps, motion.observed, skeleton=motion.skeleton,
+                             source=motion.source))
+    return out
+
+
+@st.cache_data(show_spinner="Drawing the crowd...", max_entries=16)
+def crowd(src: str, n_samples: int, preset: str, pa_iterations: int, seed: int,
+          inputs: tuple, crowd_seed: int, n: int) -> tuple[list, list[bm.Motion]]:
+    """(sampled individuals, their looping motions) of :func:`generator` for the inputs
+    (``inputs``: sorted (name, value) pairs of ``cycle``'s keywords): ``Style(crowd_seed, i)``
+    for ``i < n``."""
+    gen = generator(src, n_samples, preset, pa_iterations, seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the page shows the inputs' warnings already
+        cycles = gen.sample({k: v for k, v in inputs if v is not None}, n=n, seed=crowd_seed)
+    return cycles, crowd_loop(cycles)
+
+
 RUNNER_CAPTION = ("Buttons: play/pause, and side, front, top or 3/4 views; drag to rotate. "
                   "A coloured disc on the floor marks a foot in contact (its lowest point "
                   "within 1 cm of the floor): orange right, green left. A synthesised "
-                  "runner's height over the floor comes from its feet, as in the BVH file "
-                  "(stance foot on the floor, free fall in flight); it runs in place, as on "
-                  "a treadmill.")
+                  "runner moves as in the BVH file: its pelvis follows the model's path (free "
+                  "fall in flight) and its stance feet are locked on the floor by leg inverse "
+                  "kinematics; it runs in place, as on a treadmill.")
 
 
 def cohort_caption() -> None:
-    st.caption(f"Cohort in use: **{st.session_state.get(COHORT_KEY, DEFAULT_COHORT)}** "
-               "(change it in the sidebar)")
+    label = literal(st.session_state.get(COHORT_KEY, DEFAULT_COHORT))  # an upload's own name
+    st.caption(f"Cohort in use: **{label}** (change it in the sidebar)")

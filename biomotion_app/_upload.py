@@ -2,9 +2,15 @@
 
 No Streamlit here, so the checks are testable on their own.  Every problem of
 the archive is collected (file, row, what is wrong, the fix) before anything
-is written: a member whose path is absolute, contains ``..``, is a link, is
-too long, repeats another, is both a file and a folder, is encrypted or uses
-a compression method Python cannot read is refused.  The members are then
+is written: a member whose path is absolute, contains ``..``, a control or
+bidirectional character (:func:`name_problem`), is a link, is too long, repeats
+another, is both a file and a folder, is encrypted or uses a compression
+method Python cannot read is refused; so is an uploaded file whose own name
+has such characters.  Trials are ``.bvh`` and ``.mot`` files and the
+time-normalised angle tables :func:`biomotion.read_angle_table` reads
+(``.csv``/``.tsv``/``.txt`` with an angle table's header); the metadata CSV is
+the one beside the zip, else the zip's one CSV with ``subject, trial, file``
+columns, and its ``file`` paths are relative to its own folder.  The members are then
 extracted one by one into a fresh folder under ``<tmp>/biomotion-uploads``;
 any failure while extracting (damaged data, a bad CRC, a member larger than
 it declared, a file-system error) removes that folder and becomes one upload
@@ -15,6 +21,7 @@ unpickled, and no message shows a server path.
 
 from __future__ import annotations
 
+import csv
 import errno
 import hashlib
 import io
@@ -24,12 +31,15 @@ import shutil
 import stat
 import tempfile
 import time
+import unicodedata
 import zipfile
 import zlib
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
 import pandas as pd
+
+from biomotion.core._table_checks import bidi_problem
 
 #: Largest upload accepted (bytes), also ``server.maxUploadSize`` in .streamlit/config.toml.
 MAX_UPLOAD_BYTES = 200 * 1024 * 1024
@@ -42,8 +52,15 @@ UPLOAD_MAX_AGE_S = 24 * 3600
 #: At most this many upload folders are kept (the oldest go first).
 MAX_UPLOADS_KEPT = 50
 TRIAL_SUFFIXES = (".bvh", ".mot")
-#: Other members a cohort zip may carry (metadata, notes).
-OTHER_SUFFIXES = (".csv", ".txt", ".md", ".tsv")
+#: Time-normalised angle tables (``biomotion.read_angle_table``): a trial when its header
+#: has an angle table's layout, else the metadata CSV (a ``.csv``) or notes.
+TABLE_SUFFIXES = (".csv", ".tsv", ".txt")
+#: Other members a cohort zip may carry (notes).
+OTHER_SUFFIXES = (".md",)
+#: Bytes of a member read to tell an angle table from the metadata CSV (its header line).
+_HEADER_BYTES = 1 << 16
+_COHORT_HEADER = {"subject", "trial", "file"}
+_TRIALS = "trials (.bvh, .mot, or angle tables .csv/.tsv/.txt)"
 UPLOAD_ROOT = "biomotion-uploads"
 #: Server setting: the folder that holds the extraction folders (default ``<tmp>/biomotion-uploads``).
 UPLOADS_ENV = "BIOMOTION_UPLOADS"
@@ -79,21 +96,39 @@ class UploadError(ValueError):
                             columns=["file", "row", "problem", "fix"])
 
 
+def name_problem(name: str) -> str | None:
+    """What is wrong with the characters or lengths of a file name or path, or None.
+
+    Refused: NUL and other control characters, bidirectional controls
+    (``biomotion.core._table_checks.BIDI_CONTROLS``), more than :data:`MAX_PATH_CHARS`
+    characters or a folder or file name over :data:`MAX_NAME_BYTES` bytes of UTF-8.  Used for zip members, the
+    uploaded files' own names and the path typed in the server-folder box.
+    """
+    if "\x00" in name:
+        return "NUL character in the name"
+    bidi = bidi_problem(name)
+    if bidi:
+        return f"{bidi} in the name"
+    control = sorted({f"U+{ord(c):04X}" for c in name if unicodedata.category(c) == "Cc"})
+    if control:
+        return f"control character {', '.join(control)} in the name"
+    parts = PurePosixPath(name.replace("\\", "/")).parts
+    if len(name) > MAX_PATH_CHARS or any(len(p.encode("utf-8")) > MAX_NAME_BYTES for p in parts):
+        return (f"name too long (at most {MAX_PATH_CHARS} characters, {MAX_NAME_BYTES} bytes "
+                "per folder or file name)")
+    return None
+
+
 def _unsafe(name: str) -> str | None:
     """Why a member path could escape the extraction folder or not be extracted, or None."""
     if name.startswith(("/", "\\")) or (len(name) > 1 and name[1] == ":"):
         return "absolute path"
-    if "\x00" in name:
-        return "NUL character in the name"
     parts = PurePosixPath(name.replace("\\", "/")).parts
     if ".." in parts:
         return "path contains '..'"
     if "\\" in name:
         return "backslash in the path (a Windows path separator)"
-    if len(name) > MAX_PATH_CHARS or any(len(p.encode("utf-8")) > MAX_NAME_BYTES for p in parts):
-        return (f"name too long (at most {MAX_PATH_CHARS} characters, {MAX_NAME_BYTES} bytes "
-                "per folder or file name)")
-    return None
+    return name_problem(name)
 
 
 def _skipped(name: str) -> bool:
@@ -102,7 +137,8 @@ def _skipped(name: str) -> bool:
     return name.endswith("/") or parts[0] == "__MACOSX" or parts[-1].startswith(".")
 
 
-def _shown(name: str) -> str:
+def shown_name(name: str) -> str:
+    """A name short enough for a message (the middle of a long one left out)."""
     return name if len(name) <= 80 else name[:60] + "..." + name[-15:]
 
 
@@ -122,19 +158,54 @@ def _member_problem(info: zipfile.ZipInfo) -> tuple[str, str] | None:
     return None
 
 
+def _kind(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> str | None:
+    """``"trial"``, ``"cohort"`` (a metadata CSV), ``"csv"`` (another CSV), ``"other"``
+    (notes), or None (a type no upload holds), from the name and, for a table, its header."""
+    suffix = PurePosixPath(info.filename).suffix.lower()
+    if suffix in TRIAL_SUFFIXES:
+        return "trial"
+    if suffix in OTHER_SUFFIXES:
+        return "other"
+    if suffix not in TABLE_SUFFIXES:
+        return None
+    from biomotion.io._tables import table_layout  # noqa: PLC0415
+
+    try:
+        with archive.open(info) as member:  # the header line only: the data are read later
+            head = member.read(_HEADER_BYTES).decode("utf-8-sig", errors="replace")
+    except (zipfile.BadZipFile, zlib.error, EOFError, RuntimeError, NotImplementedError,
+            OSError, ValueError):
+        head = ""  # a damaged member: its extraction says so
+    line = head.splitlines()[0] if head.strip() else ""
+    cells = next(csv.reader([line], delimiter="," if suffix == ".csv" else "\t"), [])
+    if table_layout(cells):
+        return "trial"
+    if suffix == ".csv":
+        return "cohort" if _COHORT_HEADER <= {c.strip() for c in cells} else "csv"
+    return "other"
+
+
 def check_zip(data: bytes, zip_name: str, has_csv: bool, limit: int) -> tuple[
-        zipfile.ZipFile | None, list[zipfile.ZipInfo], list[UploadProblem]]:
-    """Open the zip and list its problems; returns (zip, members to extract, problems)."""
+        zipfile.ZipFile | None, list[zipfile.ZipInfo], list[UploadProblem], str | None]:
+    """Open the zip and list its problems.
+
+    Returns
+    -------
+    archive, members, problems, metadata
+        The open zip (None when unreadable), the members to extract, every
+        problem, and the member that is the metadata CSV (None when it is
+        uploaded beside the zip, or missing).
+    """
     problems: list[UploadProblem] = []
     if not zip_name.lower().endswith(".zip"):
         problems.append(UploadProblem(zip_name, "", "not a .zip file",
-                                      "upload one .zip holding the .bvh or .mot trials"))
-        return None, [], problems
+                                      f"upload one .zip holding the {_TRIALS}"))
+        return None, [], problems, None
     if len(data) > limit:
         problems.append(UploadProblem(zip_name, "", f"{_mb(len(data))} is over the "
                                       f"{_mb(limit)} limit",
                                       "upload fewer or shorter trials"))
-        return None, [], problems
+        return None, [], problems, None
     try:
         archive = zipfile.ZipFile(io.BytesIO(data))
         infos = archive.infolist()
@@ -142,19 +213,19 @@ def check_zip(data: bytes, zip_name: str, has_csv: bool, limit: int) -> tuple[
             NotImplementedError) as exc:
         problems.append(UploadProblem(zip_name, "", "not a readable zip archive "
                                       f"({type(exc).__name__}: {exc})", _REZIP))
-        return None, [], problems
+        return None, [], problems, None
     if len(infos) > MAX_MEMBERS:
         problems.append(UploadProblem(zip_name, "", f"{len(infos)} members; at most "
                                       f"{MAX_MEMBERS}", "upload fewer files"))
-        return None, [], problems
-    members, trials, csvs, total = [], 0, 0, 0
+        return None, [], problems, None
+    members, trials, csvs, total = [], 0, [], 0
     files = {info.filename for info in infos if not info.filename.endswith("/")}
     seen: set[str] = set()
     for info in infos:
         name = info.filename
         why = _member_problem(info)
         if why:
-            problems.append(UploadProblem(_shown(name), "", *why))
+            problems.append(UploadProblem(shown_name(name), "", *why))
             continue
         if _skipped(name):
             continue
@@ -170,30 +241,48 @@ def check_zip(data: bytes, zip_name: str, has_csv: bool, limit: int) -> tuple[
             problems.append(UploadProblem(name, "", f"its folder {clash!r} is also a file in "
                                           "the zip", "rename the file or the folder"))
             continue
-        suffix = PurePosixPath(name).suffix.lower()
-        if suffix in TRIAL_SUFFIXES:
-            trials += 1
-        elif suffix == ".csv":
-            csvs += 1
-        elif suffix not in OTHER_SUFFIXES:
+        kind = _kind(archive, info)
+        if kind is None:
+            suffix = PurePosixPath(name).suffix.lower()
             problems.append(UploadProblem(
                 name, "", f"unsupported file type {suffix or '(none)'!r}",
-                f"keep only trials ({', '.join(TRIAL_SUFFIXES)}) and the metadata CSV"))
+                f"keep only {_TRIALS} and the metadata CSV"))
             continue
+        trials += kind == "trial"
+        csvs += [(name, kind)] if kind in ("cohort", "csv") else []
         total += info.file_size
         members.append(info)
+    problems += _totals(zip_name, total, limit, trials, problems)
+    metadata = _metadata(zip_name, csvs, has_csv, problems)
+    return archive, members, problems, metadata
+
+
+def _totals(zip_name: str, total: int, limit: int, trials: int,
+            problems: list[UploadProblem]) -> list[UploadProblem]:
+    found = []
     if total > limit:
-        problems.append(UploadProblem(zip_name, "", f"unpacks to {_mb(total)}, over "
-                                      f"the {_mb(limit)} limit",
-                                      "upload fewer or shorter trials"))
+        found.append(UploadProblem(zip_name, "", f"unpacks to {_mb(total)}, over the "
+                                   f"{_mb(limit)} limit", "upload fewer or shorter trials"))
     if trials == 0 and not any(p.problem.startswith("unsafe") for p in problems):
-        problems.append(UploadProblem(zip_name, "", "the zip holds no trial (.bvh or .mot file)",
-                                      "put the trial files named in the metadata CSV in it"))
-    if not has_csv and csvs != 1:
+        found.append(UploadProblem(zip_name, "", f"the zip holds no trial ({_TRIALS})",
+                                   "put the trial files named in the metadata CSV in it"))
+    return found
+
+
+def _metadata(zip_name: str, csvs: list[tuple[str, str]], has_csv: bool,
+              problems: list[UploadProblem]) -> str | None:
+    """The zip's metadata CSV when none is uploaded beside it: its one cohort table
+    (``subject, trial, file`` columns), else its one CSV (whose reader then says what is
+    wrong with it)."""
+    if has_csv:
+        return None
+    tables = [name for name, kind in csvs if kind == "cohort"] or [name for name, _ in csvs]
+    if len(tables) != 1:
         problems.append(UploadProblem(
-            zip_name, "", f"{csvs} CSV files in the zip and no metadata CSV uploaded",
-            "upload the metadata CSV beside the zip, or put exactly one CSV in the zip"))
-    return archive, members, problems
+            zip_name, "", f"{len(tables)} CSV files in the zip and no metadata CSV uploaded",
+            "upload the metadata CSV beside the zip, or put exactly one cohort CSV in the zip"))
+        return None
+    return tables[0]
 
 
 def _extraction_problem(exc: BaseException) -> str:
@@ -288,7 +377,13 @@ def unpack(zip_data: bytes, zip_name: str, csv_data: bytes | None = None,
         elif len(csv_data) > limit:
             problems.append(UploadProblem(csv_name, "", "over the size limit",
                                           "a metadata CSV has one short row per trial"))
-    archive, members, zip_problems = check_zip(zip_data, zip_name, csv_data is not None, limit)
+    for name in (zip_name, *([csv_name] if csv_data is not None else [])):
+        why = name_problem(name)
+        if why:
+            problems.append(UploadProblem(shown_name(name), "", f"unsafe file name ({why})",
+                                          "rename the file and upload it again"))
+    archive, members, zip_problems, metadata = check_zip(zip_data, zip_name,
+                                                         csv_data is not None, limit)
     problems += zip_problems
     if problems:
         raise UploadError(problems)
@@ -302,7 +397,7 @@ def unpack(zip_data: bytes, zip_name: str, csv_data: bytes | None = None,
     try:
         for info in members:
             target = _extract(archive, info, dest)
-            if target.suffix.lower() == ".csv":
+            if info.filename == metadata:
                 csv_path = target
         if csv_data is not None:
             info = None
@@ -319,7 +414,7 @@ def unpack(zip_data: bytes, zip_name: str, csv_data: bytes | None = None,
     except (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, RuntimeError,
             NotImplementedError, OSError, ValueError) as exc:
         shutil.rmtree(dest, ignore_errors=True)
-        where = csv_name if info is None else _shown(info.filename)
+        where = csv_name if info is None else shown_name(info.filename)
         raise UploadError([UploadProblem(where, "", f"cannot be extracted: "
                                          f"{_extraction_problem(exc)}", _REZIP)]) from None
     except BaseException:

@@ -7,6 +7,7 @@ import streamlit as st
 
 import biomotion as bm
 from biomotion_app import _shared as sh
+from biomotion_app._markdown import literal
 
 KEY_VARIABLES = ("RightUpperLeg.z", "RightLowerLeg.z", "RightFoot.z", "Pelvis.ty",
                  "RightUpperArm.z", "Pelvis.z")
@@ -61,13 +62,13 @@ def trial_section(src: str) -> None:
                 f"{getattr(loaded, 'n_strides', '?')} stride(s) in this file.")
         return
     if analysis is None:
-        st.warning(f"No stride could be taken from this trial: {problem}")
+        st.warning(f"No stride could be taken from this trial: {literal(problem)}")
         sh.show_figure(bm.fig_strides(loaded, [], None, variable), "trial", "data_trial_fig")
         return
     fig = bm.fig_strides(loaded, analysis.strikes.right_s, analysis.candidates, variable,
                          left_strikes_s=analysis.strikes.left_s)
     sh.show_figure(fig, f"trial_{index}", "data_trial_fig")
-    st.write(f"**Chosen stride:** {analysis.reason}.")
+    st.write(f"**Chosen stride:** {literal(analysis.reason)}.")
     sh.show_table(analysis.candidates, f"candidates_{index}", "data_candidates")
 
 
@@ -96,11 +97,11 @@ def render() -> None:
     sh.show_table(table, "cohort", "data_cohort", height=250)
     curves_section(src, obs)
     trial_section(src)
-    st.subheader("Cleaning report (steps 2-3: offsets, heading, range of motion)")
+    st.subheader("Cleaning report (step 3: offsets, heading, range of motion)")
     frame = report_frame(report)
     if "status" in frame.columns:
         counts = frame["status"].value_counts()
-        st.write(", ".join(f"**{n}** {s}" for s, n in counts.items()))
+        st.write(", ".join(f"**{n}** {literal(s)}" for s, n in counts.items()))
         bad = frame[frame["status"] != "kept"]
         if len(bad):
             st.warning(f"{len(bad)} trial(s) not used; the reasons are in the table.")

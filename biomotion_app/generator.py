@@ -10,6 +10,7 @@ import streamlit as st
 
 import biomotion as bm
 from biomotion_app import _shared as sh
+from biomotion_app._markdown import literal
 from biomotion_app._progress_cache import progress_bar
 
 #: Slider limits (wider than any cohort, so extrapolation can be tried and is flagged).
@@ -114,8 +115,10 @@ def downloads(cycle) -> None:
                        file_name="runner_cycle.csv", mime="text/csv", key="gen_csv",
                        on_click="ignore",
                        help="phase, the 72 variables" + (
-                           ", then each observed variable's prediction band (v_lower, "
-                           "v_upper)" if cycle.band is not None else ""))
+                           ", then each observed variable's pointwise and whole-curve "
+                           "prediction bands (v_pointwise_lower, v_pointwise_upper, "
+                           "v_wholecurve_lower, v_wholecurve_upper)"
+                           if cycle.band is not None else ""))
     sh.dictionary_button(cycle.frame_columns(), "runner_cycle", "gen_csv")
 
 
@@ -126,13 +129,19 @@ def band_text(cycle, coverage) -> str:
         return ("This model gives no prediction band (the paper's method predicts the "
                 "average runner only; the *mixed* preset has one).")
     level = f"{100 * cycle.band_level:g} %"
-    text = (f"Shaded around the predicted curves: the **{level} prediction band from "
-            "leave-one-runner-out residuals**, how far a new runner with these inputs may lie "
-            "from the prediction, sample by sample")
-    if coverage is not None and "all" in coverage:
-        return (text + f"; it **covers {100 * coverage['all']:.1f} % of held-out runners' "
-                "samples** on this cohort (every scored angle, leave-one-runner-out "
-                "validation with these settings; per joint group on the *Validation* page).")
+    text = (f"Shaded around the predicted curves: the **pointwise {level} prediction band**, "
+            "a cross-validated band from leave-one-runner-out residuals: about "
+            f"{level} of a new runner's samples lie inside it, sample by sample; a whole curve "
+            "can leave it somewhere while most of its samples are inside (the wider "
+            f"whole-curve band, in the CSV, holds {level} of whole curves)")
+    if coverage is not None and ("pointwise", "moving") in coverage.index:
+        point, whole = (coverage.loc[(k, "moving")] for k in ("pointwise", "whole-curve"))
+        return (text + f". On this cohort it **covers {100 * point['coverage']:.1f} % of "
+                f"held-out runners' samples** (95 % interval over runners "
+                f"{100 * point['ci_low']:.1f}-{100 * point['ci_high']:.1f} %), and the "
+                f"whole-curve band {100 * whole['coverage']:.1f} % of their curves "
+                "(moving angles, leave-one-runner-out validation with these settings; per "
+                "joint group on the *Validation* page).")
     return (text + ". Its coverage of held-out runners is measured by the leave-one-runner-out "
             "validation (*Validation* page, or the button below).")
 
@@ -170,11 +179,23 @@ def physics_table(report: pd.DataFrame) -> pd.DataFrame:
         "floor at mid-stance (cm)": 100 * rows["floor_mid_m"],
         "lowest point (cm)": 100 * rows["lowest_m"],
         "flight acceleration (g)": rows["flight_com_acc_g"],
+        "hip change (deg)": rows["hip_change_deg"],
+        "knee change (deg)": rows["knee_change_deg"],
+        "ankle change (deg)": rows["ankle_change_deg"],
     }).reset_index(drop=True)
 
 
-def physics_text(table: pd.DataFrame, predicted_ms: float) -> str:
-    """What :func:`physics_table` says, beside the predicted contact time (ms)."""
+def corrections_table(written: bm.Motion, model: bm.Motion) -> pd.DataFrame:
+    """``bm.joint_corrections`` of the legs' hip, knee and ankle angles, readable."""
+    table = bm.joint_corrections(written, model)
+    table = table[~table["variable"].str.contains("Toe")]
+    return pd.DataFrame({"angle": table["name"], "RMS change (deg)": table["rms_deg"],
+                         "largest change (deg)": table["max_deg"]}).reset_index(drop=True)
+
+
+def physics_text(table: pd.DataFrame, cycle, played_s: float, frame_s: float) -> str:
+    """What :func:`physics_table` says, beside the contact the page reports for ``cycle``
+    (its stride played in ``played_s`` s, frames of ``frame_s`` s)."""
     if table.empty:
         return "No complete stance in this motion: choose at least two cycles."
     contact = table["contact (ms)"]
@@ -182,15 +203,28 @@ def physics_text(table: pd.DataFrame, predicted_ms: float) -> str:
     low = max(0.0, -table["lowest point (cm)"].min())
     falls = (f"{acc.iloc[0]:.3f} g" if np.ptp(acc) < 5e-4 else f"{acc.min():.3f}-{acc.max():.3f} g"
              ) if len(acc) else ""
+    held, predicted = cycle.contact_phases(), cycle.contact
+    shorter = (predicted is not None
+               and held.right_toe_off < predicted.right_toe_off - 1e-9)
+    ms = 1000 * held.right_toe_off * played_s
+    changes = table[["hip change (deg)", "knee change (deg)", "ankle change (deg)"]].max()
+    off = float(np.abs(table.loc[table["foot"] == "right", "contact (ms)"] - ms).max()) \
+        if (table["foot"] == "right").any() else 0.0
+    agree = ("within a frame" if off <= 1000 * frame_s + 0.01
+             else f"{off:.0f} ms apart: the file counts whole frames of {1000 * frame_s:.1f} ms")
     return (f"{len(table)} stances: the stance foot slides at most "
             f"{table['slide (% of speed)'].abs().max():.2f} % of the running speed, its lowest "
             f"point at mid-stance is within {table['floor at mid-stance (cm)'].abs().max():.2f} "
             f"cm of the floor, no frame goes more than {low:.2f} cm below it"
             + (f", and in flight the centre of mass falls at {falls} (1 g = free fall)"
                if falls else "")
-            + f". A stance lasts {contact.min():.0f}-{contact.max():.0f} ms in the file against "
-            f"{predicted_ms:.0f} ms predicted: it ends where the model's rigid foot starts to "
-            "lift, a little before a force plate would read toe-off.")
+            + f". A stance lasts {contact.min():.0f}-{contact.max():.0f} ms in the file, the "
+            f"contact time above ({ms:.0f} ms, {agree})"
+            + (f"; the legs cannot hold the foot to the predicted toe-off "
+               f"({1000 * predicted.right_toe_off * played_s:.0f} ms), so it leaves a little "
+               "earlier" if shorter else "")
+            + f". Holding the feet moved the legs' angles by at most {changes.max():.1f} deg "
+            "from the model's curves (hip, knee, ankle; table below).")
 
 
 def render() -> None:
@@ -199,19 +233,25 @@ def render() -> None:
     sh.guide(
         "A new runner synthesised from five numbers: age, sex, height, weight (or BMI) and "
         "speed, looping at the cadence the model predicts for them, with its joint curves "
-        "over the cohort's mean ± 1 SD. Its height over the floor comes from its feet (the "
-        "stance foot planted, free fall in flight), as in the BVH file, which plays in "
-        "Blender, MotionBuilder or any BVH viewer; the physics check below reads it back.",
+        "over the cohort's mean ± 1 SD. Its pelvis follows the model's own path (free fall in "
+        "flight) and its legs hold each stance foot on the floor, as in the BVH file, which "
+        "plays in Blender, MotionBuilder or any BVH viewer; the physics check below reads it "
+        "back.",
         "Change only the speed, from 2 to 5 m/s: what happens to the knee in swing, to the "
         "cadence, to the contact time and the flight? Then keep the speed and change the "
-        "height. Push the speed to 7.5 m/s and watch the range-of-motion note. Press *Random "
-        "runner* for someone like the cohort.",
+        "height. Push the speed to 7.5 m/s: the default (mixed) model usually keeps the pose "
+        "inside the range of motion (\"kept at 100 %\"); choose the *paper* method in the "
+        "sidebar's model settings, whose straight-line speed effect can bend a knee past its "
+        "range there, and watch for the range-of-motion note. Press *Random runner* for "
+        "someone like the cohort.",
         "Outside the training range (the captions under the sliders) the model extrapolates "
         "its fitted trend and warns you; past a joint's range of motion it shrinks the pose "
         "instead. A greyed-out input is one this model does not use. The model predicts the "
         "*average* runner for those inputs: real runners differ from it by their own style; "
         "the shaded prediction band (the *mixed* model's) says by how much, and *Validation* "
-        "measures how often it holds.")
+        "measures how often it holds. *An individual* adds such a style, drawn from how the "
+        "cohort's runners differ from the prediction: a plausible new runner, not a "
+        "prediction of anyone in particular.")
     src = sh.source()
     runner(src, sh.current_generator())
 
@@ -222,14 +262,16 @@ def runner(src: str, gen) -> None:
     controls, view = st.columns([1, 3])
     with controls:
         kwargs = inputs(src, gen)
+        style = who(gen)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             cycle = gen.cycle(age=kwargs.get("age"), sex=kwargs["sex"],
                               height_m=kwargs["height_m"], speed_m_s=kwargs["speed_m_s"],
-                              weight_kg=kwargs.get("weight_kg"), bmi=kwargs.get("bmi"))
+                              weight_kg=kwargs.get("weight_kg"), bmi=kwargs.get("bmi"),
+                              style=style)
         shown = [w for w in caught if not issubclass(w.category, bm.RangeOfMotionWarning)]
         for message in dict.fromkeys(str(w.message) for w in shown):
-            st.warning(message)
+            st.warning(literal(message))
         downloads(cycle)
     with view:
         stride = cycle.stride_duration_s
@@ -240,7 +282,9 @@ def runner(src: str, gen) -> None:
         m3.metric("BMI", f"{cycle.inputs['bmi']:.1f}")
         m4, m5, m6 = st.columns(3)
         m4.metric("Contact time", f"{1000 * cycle.contact_time_s:.0f} ms",
-                  help="Predicted, right foot, touchdown to toe-off")
+                  help="Right foot, touchdown to toe-off, as the written file has it: the "
+                       "predicted contact, ended earlier where the legs cannot hold the "
+                       "foot to the predicted toe-off")
         m5.metric("Duty factor", f"{phases.duty_factor:.2f}",
                   help="Contact time over stride duration (mean of the two feet)")
         m6.metric("Flight", f"{100 * phases.flight_fraction:.0f} %",
@@ -248,8 +292,8 @@ def runner(src: str, gen) -> None:
         st.caption(contact_text(cycle))
         (st.warning if cycle.rom_scale < 1 else st.caption)(rom_text(cycle))
         view_kw = sh.runner_view("gen")
-        # One derivation of the root serves the runner (its first cycle) and the physics
-        # report (all three): a slider move pays for plant_cycle once.
+        # One solve of the locked feet serves the metrics above, the runner (its first
+        # cycle) and the physics report (all three): a slider move pays for it once.
         loop, written = sh.in_place(cycle, n_cycles=3, frames_per_sample=2)
         fig = bm.fig_skeleton_animation(loop, height_m=cycle.inputs["height_m"],
                                         figure_height=680, **view_kw)
@@ -257,12 +301,15 @@ def runner(src: str, gen) -> None:
         st.caption(f"One cycle at the predicted cadence ({1000 * stride:.0f} ms). "
                    f"{sh.RUNNER_CAPTION}")
         physics_section(cycle, written)
+        crowd_section(src, kwargs, cycle)
         variables = st.multiselect("Curves", bm.VARIABLES, default=CURVES, key="gen_curves",
                                    format_func=sh.variable_option)
         if variables:
             mean, sd = sh.spread(src, sh.N_SAMPLES)
             others = {}
-            if cycle.rom_scale < 1:
+            if cycle.sampled:
+                others["the average runner (same inputs)"] = cycle.mean_values
+            if cycle.rom_scale < 1 and not cycle.sampled:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")  # the same warnings as above
                     asked = {k: [cycle.inputs[k]] for k in ("age", "sex", "height_m",
@@ -275,6 +322,69 @@ def runner(src: str, gen) -> None:
                 band_name=f"{100 * (cycle.band_level or 0):g} % prediction band"),
                 "runner_curves", "gen_curves_fig")
         band_section(src, cycle)
+
+
+WHO = {"average": "the average runner", "individual": "an individual"}
+
+
+def new_runner() -> None:
+    """Button callback: another sampled individual (a fresh seed)."""
+    st.session_state["gen_style_seed"] = int(np.random.default_rng().integers(1_000_000))
+
+
+def who(gen) -> "bm.Style | None":
+    """Whom to show: the average runner for the inputs (None) or a sampled individual."""
+    choice = st.radio("Runner", list(WHO), key="gen_who", horizontal=True,
+                      format_func=WHO.get,
+                      help="The average runner is the model's prediction for the inputs; an "
+                           "individual is a plausible new runner with the same inputs and a "
+                           "style of their own (drawn from how the cohort's runners differ "
+                           "from the prediction). The same seed is the same person at every "
+                           "input.")
+    if choice == "average":
+        return None
+    if not gen.style_.available:
+        st.caption("This model has no style model (too few runners): only the average.")
+        return None
+    c1, c2 = st.columns([1, 1])
+    seed = c1.number_input("Seed", 0, bm.LIMITS["seed"][1], 0, 1, key="gen_style_seed")
+    c2.button("New runner", key="gen_new_runner", on_click=new_runner,
+              icon=":material/person_add:", help="Another individual (a new seed)")
+    return bm.Style(int(seed))
+
+
+def crowd_text(cycles) -> str:
+    """What the crowd is, in words."""
+    shrunk = sum(c.rom_scale < 1 for c in cycles)
+    return (f"{len(cycles)} sampled individuals with the inputs on the left (seed "
+            f"{cycles[0].style.seed}, individuals 0-{len(cycles) - 1}): the same age, sex, "
+            "height, weight and speed, each with a style of their own. They are plausible "
+            "new runners, not predictions of particular people."
+            + (f" {shrunk} of them reached the range-of-motion table and were shrunk towards "
+               "the mean." if shrunk else "")
+            + " Each loops a whole number of its strides over 4 s, so cadences are shown "
+            "within a few per cent.")
+
+
+def crowd_section(src: str, kwargs: dict, cycle) -> None:
+    """A crowd of sampled individuals side by side, with a zip of their BVH files."""
+    st.subheader("A crowd")
+    if not st.toggle("Show a crowd of individuals with these inputs", key="gen_crowd_on"):
+        return
+    c1, c2 = st.columns([1, 1])
+    n = c1.slider("Runners", 2, 20, 8, 1, key="gen_crowd_n")
+    display = c2.radio("Display", ["points", "skeleton"], key="gen_crowd_display",
+                       horizontal=True,
+                       format_func={"skeleton": "skeleton", "points": "point lights"}.get)
+    seed = cycle.style.seed if cycle.sampled else 0
+    cycles, loops = sh.crowd(src, sh.N_SAMPLES, *sh.model_settings(),
+                             tuple(sorted(kwargs.items())), seed, n)
+    fig = bm.fig_crowd_animation(loops, display=display, figure_height=560)
+    sh.show_figure(fig, "crowd", "gen_crowd", png=False)
+    st.caption(crowd_text(cycles))
+    st.download_button("Download the crowd (zip: BVH files and crowd.csv)",
+                       data=lambda: bm.crowd_zip(cycles), file_name="crowd.zip",
+                       mime="application/zip", key="gen_crowd_zip", on_click="ignore")
 
 
 def measure_coverage(key: tuple) -> None:
@@ -300,16 +410,27 @@ def band_section(src: str, cycle) -> None:
 
 
 def physics_section(cycle, written: bm.Motion) -> None:
-    """``bm.contact_report`` of three cycles of the motion the BVH holds."""
+    """``bm.contact_report`` of three cycles of the motion the BVH holds, and what holding
+    its feet cost (``bm.joint_corrections`` against the model's own curves)."""
     st.subheader("Does the file obey the ground?")
-    report = physics_table(bm.contact_report(written))
-    st.markdown(physics_text(report, 1000 * cycle.contact_time_s))
+    n_cycles = 3
+    model = cycle.to_motion(n_cycles=n_cycles, fps=written.fps, root="model")
+    report = physics_table(bm.contact_report(written, model=model))
+    played = written.n_frames * written.frame_time / n_cycles
+    st.markdown(physics_text(report, cycle, played, written.frame_time))
     st.caption(f"`bm.contact_report` on three cycles of `cycle.to_motion` at {written.fps:.0f} "
                "fps (every cycle of the file is the same; its frame rate only samples them), "
                "read by forward kinematics: one row per stance. Slide: the stance foot's "
                "horizontal speed at mid-stance over the running speed; flight acceleration: "
-               "the centre of mass's vertical acceleration over -g.")
+               "the centre of mass's vertical acceleration over -g; hip, knee, ankle change: "
+               "the most the stance leg's angles were moved from the model's curves to hold "
+               "the foot on the floor (the pelvis follows the model's own path).")
     sh.show_table(report.round(3), "runner_physics", "gen_physics")
+    st.caption("How far the file's leg angles are from the model's curves over the three "
+               "cycles (`bm.joint_corrections`; the toes also bend, as real toes do, where "
+               "the rigid foot would point them into the floor):")
+    sh.show_table(corrections_table(written, model).round(2), "runner_corrections",
+                  "gen_corrections")
 
 
 if __name__ == "__main__":

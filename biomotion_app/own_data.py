@@ -10,14 +10,17 @@ resolved inside that folder and nowhere else.
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import pandas as pd
 import streamlit as st
 
 import biomotion as bm
+from biomotion.core._table_checks import RowWarning
 from biomotion_app import _shared as sh
 from biomotion_app import _upload
+from biomotion_app._markdown import literal
 from biomotion_app.data import report_frame
 
 RESULT = "own_data_result"  # session key: outcome of the last check, shown by the page
@@ -32,17 +35,21 @@ def server_folders() -> Path | None:
 
 
 def _outcome(ok: bool, message: str, problems: pd.DataFrame | None = None,
-             report: pd.DataFrame | None = None) -> None:
+             report: pd.DataFrame | None = None, notes: tuple[str, ...] = ()) -> None:
     st.session_state[RESULT] = {"ok": ok, "message": message, "problems": problems,
-                                "report": report}
+                                "report": report, "notes": notes}
 
 
 def _try_cohort(csv_path: Path, label: str) -> None:
     """Validate a cohort CSV and its trials; register it only when it yields observations."""
     src = f"csv:{csv_path}"
     try:
-        sh.cohort(src)  # confined: every trial file must lie inside the CSV's folder
-        obs, report = sh.observations(src, sh.N_SAMPLES)
+        # a row whose speed or height is somewhat off its trial is a warning naming the row:
+        # shown with the outcome (steps 1-3 run here, in the callback, the first time)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", RowWarning)
+            sh.cohort(src)  # confined: every trial file must lie inside the CSV's folder
+            obs, report = sh.observations(src, sh.N_SAMPLES)
     except bm.CohortError as exc:
         sh.cohort.clear()
         _outcome(False, f"{exc.source}: the metadata table has {len(exc.problems)} problem(s); "
@@ -62,9 +69,11 @@ def _try_cohort(csv_path: Path, label: str) -> None:
                  "least 4); the cohort in use is unchanged.", report=bad)
         return
     sh.add_user_cohort(label, str(csv_path))
+    notes = tuple(dict.fromkeys(sh.public_text(str(w.message)) for w in caught
+                                if issubclass(w.category, RowWarning)))
     _outcome(True, f"'{label}' is now the cohort in use: {obs.n_observations} observations"
              + (f"; {len(bad)} trial(s) skipped (see below)." if len(bad) else "."),
-             report=bad if len(bad) else None)
+             report=bad if len(bad) else None, notes=notes)
 
 
 def check_upload() -> None:
@@ -75,6 +84,10 @@ def check_upload() -> None:
         _outcome(False, "Choose a .zip of trials first.")
         return
     label = (st.session_state.get("own_label") or "").strip() or Path(zip_file.name).stem
+    why = _upload.name_problem(label)
+    if why:
+        _outcome(False, f"The name for this cohort: {why}; the cohort in use is unchanged.")
+        return
     label = f"upload: {label}"
     try:
         csv_path = _upload.unpack(zip_file.getvalue(), zip_file.name,
@@ -86,6 +99,38 @@ def check_upload() -> None:
     _try_cohort(csv_path, label)
 
 
+def _server_path(base: Path, text: str) -> tuple[Path | None, str]:
+    """The cohort CSV a path typed in the server-folder box names, or None and why not.
+
+    The text is checked as a zip member's name is (no control or bidi characters, bounded
+    lengths: :func:`biomotion_app._upload.name_problem`) before the file system sees it, and
+    every file-system error becomes a message, never Streamlit's error page.
+    """
+    shown = _upload.shown_name(text) if text else "(empty)"
+    why = _upload.name_problem(text)
+    if why:
+        return None, (f"{shown}: {why}; give a short path relative to the folder this server "
+                      "shares.")
+    try:
+        path = (base / text).resolve()
+        if not path.is_relative_to(base):
+            return None, (f"{shown}: outside the folder this server shares; give a path "
+                          "relative to it.")
+        if path.is_dir():
+            csvs = sorted(path.glob("*.csv"))
+            if len(csvs) != 1:
+                return None, (f"{shown}: {len(csvs)} CSV files; expected exactly one cohort "
+                              "CSV (or give the CSV's path).")
+            path = csvs[0]
+        if not path.is_file():
+            return None, (f"{shown}: not found; expected a folder or a cohort CSV (relative "
+                          "to the folder this server shares).")
+    except (OSError, ValueError, RuntimeError) as exc:  # ENAMETOOLONG, a symlink loop
+        return None, (f"{shown}: cannot be opened on this server "
+                      f"({getattr(exc, 'strerror', None) or type(exc).__name__}).")
+    return path, ""
+
+
 def use_folder() -> None:
     """Button callback: a cohort CSV inside the server folder opened by the operator."""
     base = server_folders()
@@ -93,23 +138,9 @@ def use_folder() -> None:
         _outcome(False, "Reading folders on the server is turned off (the server's operator "
                  f"can turn it on with {FOLDERS_ENV}).")
         return
-    text = (st.session_state.get("own_path") or "").strip()
-    shown = text or "(empty)"
-    path = (base / text).resolve()
-    if not path.is_relative_to(base):
-        _outcome(False, f"{shown}: outside the folder this server shares; give a path "
-                 "relative to it.")
-        return
-    if path.is_dir():
-        csvs = sorted(path.glob("*.csv"))
-        if len(csvs) != 1:
-            _outcome(False, f"{shown}: {len(csvs)} CSV files; expected exactly one cohort CSV "
-                     "(or give the CSV's path).")
-            return
-        path = csvs[0]
-    if not path.is_file():
-        _outcome(False, f"{shown}: not found; expected a folder or a cohort CSV (relative to "
-                 "the folder this server shares).")
+    path, why = _server_path(base, (st.session_state.get("own_path") or "").strip())
+    if path is None:
+        _outcome(False, why)
         return
     _try_cohort(path, f"folder: {path.parent.name}/{path.name}")
 
@@ -127,12 +158,14 @@ def render() -> None:
         "offsets) and several steady strides; a trial without them is reported and skipped. "
         "With fewer than about 20 runners, leave-one-runner-out figures are rough.")
     st.markdown(
-        "Upload a **zip of trials** (`.bvh` or OpenSim `.mot`) and a **metadata CSV** "
-        "with one row per trial and the columns `subject, trial, file, sex, age, height_m, "
-        "weight_kg, speed_m_s` (`file` relative to the zip's root; `sex` M or F). The CSV "
-        f"may instead be inside the zip. Limit {_upload.MAX_UPLOAD_BYTES // 2**20} MB. "
-        "Every problem is listed by file and row; a bad upload never replaces the cohort "
-        "in use.")
+        "Upload a **zip of trials** (`.bvh`, OpenSim `.mot`, or time-normalised angle tables "
+        "`.csv`/`.tsv`/`.txt` as `biomotion.read_angle_table` reads them) and a **metadata "
+        "CSV** with one row per trial and the columns `subject, trial, file, sex, age, "
+        "height_m, weight_kg, speed_m_s` (`sex` M or F). `file` is relative to the metadata "
+        "CSV's folder: the zip's root for a CSV uploaded beside the zip; for a CSV inside "
+        "the zip, the folder it sits in (and no file outside that folder is opened). "
+        f"Limit {_upload.MAX_UPLOAD_BYTES // 2**20} MB. Every problem is listed by file and "
+        "row; a bad upload never replaces the cohort in use.")
     c1, c2 = st.columns(2)
     c1.file_uploader("Trials (.zip)", type=["zip"], key="own_zip")
     c2.file_uploader("Metadata (.csv, optional when inside the zip)", type=["csv"],
@@ -146,7 +179,10 @@ def render() -> None:
             st.button("Use this folder", key="own_use_path", on_click=use_folder)
     result = st.session_state.get(RESULT)
     if result:
-        (st.success if result["ok"] else st.error)(result["message"])
+        # the message quotes file names, labels and cells: shown as written, never as markup
+        (st.success if result["ok"] else st.error)(literal(result["message"]))
+        for note in result.get("notes", ()):
+            st.warning(literal(note))
         if result["problems"] is not None and len(result["problems"]):
             sh.show_table(result["problems"], "upload_problems", "own_problems")
         if result["report"] is not None and len(result["report"]):

@@ -21,7 +21,7 @@ def score_sliders(n: int) -> np.ndarray:
 
 def cycle_motion(values: np.ndarray, body: dict) -> bm.Motion:
     """A reconstructed stride (N, 72) as a looping Motion of N frames over one stride, its
-    root from contact as the generator writes it (``body``: the cohort's mean stride
+    feet locked on the floor as the generator writes it (``body``: the cohort's mean stride
     duration, height and speed, and its observed variables)."""
     return sh.synthesised_motion(values, body["stride_s"], body["height_m"],
                                  body["speed_m_s"], body["observed"])
@@ -53,19 +53,20 @@ def render() -> None:
         "the PC that correlates most with speed (the table below), and look at it from the "
         "side view.",
         "A PC is a statistical direction, not an anatomical one: one PC can move many joints "
-        "at once, and its sign is arbitrary. Beyond about 2 SD a runner is rarer than any "
-        "in the cohort, and may look impossible.")
+        "at once, and its sign is arbitrary. About 1 stride in 20 lies beyond 2 SD on a PC "
+        "with normal scores, and almost none beyond 3 SD: out there a runner is rarer than "
+        "any in the cohort, and may look impossible.")
     src = sh.source()
     obs = sh.observations(src, sh.N_SAMPLES)[0]
     pca = sh.full_pca(src, sh.N_SAMPLES)
     gen = sh.current_generator()
     kept = gen.n_components_
     st.markdown(components_text(obs, pca, kept))
-    if gen.regression == "mixed":
+    if not gen.step5_.per_pc:
         st.caption(f"The model in use (*{sh.model_settings()[0]}*) predicts from every "
                    "component, not only the kept ones (truncating did not help on runners it "
                    "never saw): the cut shown is the paper's step 4, which its *paper* and "
-                   "*default* presets use.")
+                   "*pls-runner* presets use.")
     sh.show_figure(bm.fig_explained_variance(pca.explained_variance_ratio_, n_retained=kept),
                    "explained_variance", "pca_ev")
     body = {"stride_s": float(sh.stride_seconds(obs.meta).mean()),

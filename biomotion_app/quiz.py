@@ -1,11 +1,15 @@
-"""Real or synthetic? A point-light quiz: a measured stride beside the model's for the same inputs.
+"""Real or synthetic? A point-light quiz: a measured stride beside a sampled individual's.
 
 In the spirit of biological-motion perception studies (Johansson 1973): people
 recognise a runner from 15 moving dots, and can often tell a real one from a
-synthetic one.  The synthetic stride is the leave-one-runner-out prediction
-for the same runner's age, sex, height, weight and speed, so the model never
-saw the runner it imitates.  The score is what people make of the model's
-realism: near 50 % (chance) the two cannot be told apart.
+synthetic one.  The synthetic stride is a sampled individual (a style of its
+own added to the prediction) for the same runner's age, sex, height, weight
+and speed, from a model fitted without that runner (leave one runner out),
+so neither the average shape nor the runner itself gives the answer away;
+both strides get their root translation from the same derivation (stance
+foot planted, ballistic flight), so the root does not either.  The score is
+what people make of the model's realism: near 50 % (chance) the two cannot
+be told apart.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import streamlit as st
 
 import biomotion as bm
 from biomotion_app import _shared as sh
+from biomotion_app._markdown import literal
 from biomotion_app._progress_cache import progress_bar
 
 ROUND = "quiz_round"  # session key: {"source", "observation", "real": 0 or 1, "guess"}
@@ -61,15 +66,18 @@ def render() -> None:
     sh.cohort_caption()
     sh.guide(
         "Two runners as point lights: one is a measured stride from the cohort, the other "
-        "the model's stride for the same person's age, sex, height, weight and speed, "
-        "predicted by a model that never saw that runner (leave one runner out). Both play "
-        "at the measured stride duration, in random order.",
+        "a sampled individual for the same person's age, sex, height, weight and speed: a "
+        "plausible new runner with a style of their own, from a model that never saw that "
+        "runner (leave one runner out). Both play at the measured stride duration, with "
+        "their height over the floor derived the same way from their feet, in random order.",
         "Watch a few loops, from the side and from the front, and guess which one is real. "
         "Then read the curves: where does the model differ? Play ten rounds and compare your "
         "score with the class's.",
         "Around 50 % (chance) means people cannot tell the model from the real thing; a "
         "score well above it means the model misses something people see. The synthetic "
-        "runner is an *average* for those inputs: it is often smoother than a real one.")
+        "runner is not the measured person: it is another plausible runner with the same "
+        "inputs, so its curves differ from the real one's about as much as two real runners' "
+        "do.")
     src = sh.source()
     obs = sh.observations(src, sh.N_SAMPLES)[0]
     if not full_body(obs.observed):
@@ -88,14 +96,15 @@ def render() -> None:
     done()
 
     i = current["observation"]
-    real, synthetic = obs.W[i], res.predictions["generator"][i]
+    real, synthetic = obs.W[i], res.samples["generator"][i]
     stride = float(sh.stride_seconds(obs.meta.iloc[[i]])[0])
     height = float(obs.meta["height_m"].iloc[i])
-    # The measured stride keeps its measured root; the synthetic one gets its root from
-    # contact, as the generator writes it to a BVH file.
-    motions = [bm.Motion(real, stride / len(real)),
-               sh.synthesised_motion(synthetic, stride, height,
-                                     float(obs.meta["speed_m_s"].iloc[i]), obs.observed)]
+    speed = float(obs.meta["speed_m_s"].iloc[i])
+    # Both strides are played as the generator writes a BVH file (the model's pelvis path,
+    # the stance feet locked on the floor): a measured body beside a derived one would give
+    # the answer away.
+    motions = [sh.synthesised_motion(values, stride, height, speed, obs.observed)
+               for values in (real, synthetic)]
     shown = motions if current["real"] == 0 else motions[::-1]
     score = st.session_state.get(SCORE, {"right": 0, "total": 0})
     m1, m2 = st.columns(2)
@@ -117,12 +126,13 @@ def render() -> None:
     who = f"{obs.meta['subject'].iloc[i]} / {obs.meta['trial'].iloc[i]}"
     answer = f"{SIDES[current['real']]} was the measured stride ({who})."
     if current["guess"] == current["real"]:
-        st.success(f"Right: {answer}")
+        st.success(f"Right: {literal(answer)}")  # it names the runner
     else:
-        st.warning(f"Not this time: {answer}")
+        st.warning(f"Not this time: {literal(answer)}")
     mean, sd = sh.spread(src, sh.N_SAMPLES)
     sh.show_figure(bm.fig_cycle_with_spread(real, CURVES, mean, sd, name="real (measured)",
-                                            others={"synthetic (model)": synthetic}),
+                                            others={"synthetic (sampled individual)":
+                                                    synthetic}),
                    "quiz_curves", "quiz_curves")
     st.button("Next pair", key="quiz_next", type="primary", on_click=new_round,
               args=(src, obs.n_observations))

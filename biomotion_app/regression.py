@@ -11,6 +11,7 @@ import streamlit as st
 
 import biomotion as bm
 from biomotion_app import _shared as sh
+from biomotion_app._markdown import literal
 
 #: (input, change, label) of the effects shown in the inputs' own units.
 CHANGES = (("height_m", 0.10, "height +10 cm"), ("weight_kg", 10.0, "weight +10 kg"),
@@ -73,8 +74,8 @@ def linearity_text(gen) -> str:
 
 
 def effects_section(gen, meta: pd.DataFrame) -> None:
-    st.subheader("What the inputs mean, in degrees" if gen.regression == "mixed"
-                 else "What B means, in degrees")
+    st.subheader("What B means, in degrees" if gen.step5_.per_pc
+                 else "What the inputs mean, in degrees")
     c1, c2 = st.columns([2, 3])
     variable = c1.selectbox("Variable", bm.VARIABLES, index=bm.VARIABLES.index("RightLowerLeg.z"),
                             key="reg_variable", format_func=sh.variable_option)
@@ -228,19 +229,19 @@ def render() -> None:
         "Pick the right knee: how many degrees of flexion do 10 cm of height or 1 m/s of speed "
         "add at its extreme? Which PCs have an R² near 0, i.e. are individual style that body "
         "and speed cannot predict? Compare the two gender tests, then switch the method to "
-        "*default* and *paper* in the sidebar and watch the gender terms change.",
+        "*pls-runner* and *paper* in the sidebar and watch the gender terms change.",
         "B is in PC-score units per year, metre, kg or m/s: not readable alone, so read the "
         "effects in degrees. The p-values are computed on the training data and over many "
         "PCs at once (no correction); the trial-level ones also count a runner's repeated "
-        "strides as independent: treat them as a screen, not a test.")
+        "trials as independent: treat them as a screen, not a test.")
     gen = sh.current_generator()
     presets_note()
     for notice in gen.notices_:
-        st.info(notice)
+        st.info(literal(notice))
     st.code(gen.summary(), language=None)
     obs = sh.observations(sh.source(), sh.N_SAMPLES)[0]
     settings, note = sh.step_by_step_settings()
-    if gen.regression == "mixed":
+    if not gen.step5_.per_pc:
         mixed_section(gen)
         effects_section(gen, obs.meta)
         st.header("The paper's step 5, step by step")

@@ -1,6 +1,7 @@
-"""Validation page: every model beside every baseline on runners it never saw (SEM and ICC
-per curve, per joint group, the prediction band's coverage), stride duration, then one
-model in detail (Figs. 4-5, worst cases).
+"""Validation page: every model beside every baseline on runners it never saw (RMSE first,
+the paper's SEM and ICC beside it, per joint group), every comparison with its interval over
+runners, the prediction bands' coverage, stride duration, then one model in detail (Figs.
+4-5, worst cases).
 
 Every model listed is validated on the same folds: the generator of each preset that runs
 at once under the protocol (:func:`instant_presets`), on every setting change; any other
@@ -21,15 +22,14 @@ from biomotion_app._progress_cache import progress_bar
 PROTOCOLS = {"loso": "Leave one runner out (all of a runner's trials): the headline",
              "loo": "Leave one observation out (the paper)"}
 CURVES = ["RightUpperLeg.z", "RightLowerLeg.z", "RightFoot.z", "Pelvis.ty"]
-#: (metric of ``sh.VALIDATION_METRICS``, column heading) of the table of every model.
-HEADLINE = (("sem_per_curve_deg", "SEM per curve (deg)"), ("icc_per_curve", "ICC per curve"),
-            ("rmse_per_curve_deg", "RMSE per curve (deg)"),
+#: (metric of ``sh.VALIDATION_METRICS``, column heading) of the table of every model: RMSE,
+#: the accuracy figure, first; the paper's SEM and ICCs beside it.
+HEADLINE = (("rmse_per_curve_deg", "RMSE per curve (deg)"),
+            ("sem_per_curve_deg", "SEM per curve (deg, the paper's Fig. 5)"),
+            ("icc_per_curve", "ICC per curve"),
             ("icc_per_observation", "ICC per observation (Fig. 4, all angles)"))
-#: How each baseline reads in a ratio's column heading.
-BASELINE_SHORT = {"mean_cycle": "mean cycle", "least_squares_speed": "least squares, speed",
-                  "least_squares": "least squares, all inputs"}
 #: (column of ``report["groups"]``, heading) of the table per joint group.
-GROUP_METRICS = (("sem", "SEM"), ("icc", "ICC"), ("rmse", "RMSE"))
+GROUP_METRICS = (("rmse", "RMSE"), ("sem", "SEM"), ("icc", "ICC"))
 FLAT = (("sem_per_curve_deg_flat", "SEM, flat curves (deg)"),
         ("rmse_per_curve_deg_flat", "RMSE, flat curves (deg)"),
         ("sem_per_curve_deg_all", "SEM, all angles (deg)"))
@@ -75,20 +75,48 @@ def model_rows(reports: dict[str, dict]) -> list[tuple[str, str, str]]:
 
 
 def headline_table(reports: dict[str, dict]) -> pd.DataFrame:
-    """Every model beside every baseline: the mean SEM, ICC and RMSE per moving curve and
-    the paper's ICC per observation (``res.table``), and the SEM's ratio to each
-    baseline's, one row per model."""
+    """Every model beside every baseline: the mean RMSE, SEM and ICC per moving curve and
+    the paper's ICC per observation (``res.table``), one row per model."""
     rows = []
     for label, preset, model in model_rows(reports):
         tables = reports[preset]["tables"]
-        row = {"model": label}
-        for metric, head in HEADLINE:
-            row[head] = tables[metric].loc[model, "mean"]
-            if metric == "sem_per_curve_deg":
-                row.update({f"SEM / {BASELINE_SHORT[b]}": tables[metric].loc[model, f"vs_{b}"]
-                            for b in bm.BASELINES})
-        rows.append(row)
+        rows.append({"model": label, **{head: tables[metric].loc[model, "mean"]
+                                        for metric, head in HEADLINE}})
     return pd.DataFrame(rows)
+
+
+def comparison_table(reports: dict[str, dict]) -> pd.DataFrame:
+    """Each preset's generator against each baseline (``res.comparisons()``): the RMSE
+    ratio, its 95 % interval over runners, the runners on which it is lower, the sign test
+    and Wilcoxon p, and the verdict (``better`` only where the interval excludes 1)."""
+    rows = []
+    for preset, report in reports.items():
+        table = report["comparisons"]
+        for r in table[table["model"] == "generator"].itertuples():
+            rows.append({"model": generator_label(preset),
+                         "against": bm.VALIDATION_MODELS.get(r.reference, r.reference),
+                         "RMSE ratio": r.ratio, "95 % interval, low": r.ci_low,
+                         "95 % interval, high": r.ci_high,
+                         "runners lower": f"{r.n_better} of {r.n_runners}",
+                         "sign test p": r.sign_p, "Wilcoxon p": r.wilcoxon_p,
+                         "verdict": r.verdict})
+    return pd.DataFrame(rows)
+
+
+def comparison_text(table: pd.DataFrame) -> str:
+    """One sentence per model: which baselines it is better than, worse than, and
+    indistinguishable from (by the interval over runners)."""
+    parts = []
+    for model, part in table.groupby("model", sort=False):
+        said = {v: [a.removeprefix("baseline: ") for a in part.loc[part["verdict"] == v,
+                                                                   "against"]]
+                for v in ("better", "indistinguishable", "worse")}
+        words = [f"{what} {', '.join(names)}" for what, names in
+                 (("better than", said["better"]), ("worse than", said["worse"]),
+                  ("indistinguishable from", said["indistinguishable"])) if names]
+        parts.append(f"**{model}**: " + "; ".join(words))
+    return ("By RMSE on the held-out runners, with the interval over runners: "
+            + ". ".join(parts) + ".")
 
 
 def group_table(reports: dict[str, dict]) -> pd.DataFrame:
@@ -108,17 +136,25 @@ def group_table(reports: dict[str, dict]) -> pd.DataFrame:
 
 
 def coverage_table(reports: dict[str, dict]) -> pd.DataFrame:
-    """Share (%) of the held-out runners' measured samples inside each model's prediction
-    band (``res.band_coverage``): every scored angle, the moving ones, each joint group's
-    moving ones; one row per model with a band (none for the PLS presets)."""
+    """Share (%) of the held-out runners' measured samples (pointwise band) or whole curves
+    (whole-curve band) inside each model's 90 % bands (``res.band_coverage``), over the
+    moving angles with its 95 % interval over runners and the runners' range, then by
+    joint group; one row per model with bands and kind (none for the PLS presets)."""
     rows = []
     for preset, report in reports.items():
         cov = report["coverage"]
-        cov = cov[cov["model"] == "generator"].set_index("group")["coverage"]
-        if len(cov):
-            rows.append({"model": generator_label(preset),
-                         **{g: 100 * cov.get(g, np.nan)
-                            for g in ("all", "moving", *bm.JOINT_GROUPS)}})
+        cov = cov[cov["model"] == "generator"]
+        for kind, part in cov.groupby("kind", sort=False):
+            by = part.set_index("group")
+            moving = by.loc["moving"]
+            rows.append({"model": generator_label(preset), "band": kind,
+                         "moving": 100 * moving["coverage"],
+                         "95 % interval, low": 100 * moving["ci_low"],
+                         "95 % interval, high": 100 * moving["ci_high"],
+                         "runners, min": 100 * moving["runner_min"],
+                         "runners, max": 100 * moving["runner_max"],
+                         **{g: 100 * by["coverage"].get(g, np.nan)
+                            for g in ("all", *bm.JOINT_GROUPS)}})
     return pd.DataFrame(rows)
 
 
@@ -133,7 +169,8 @@ def observation_icc_text(reports: dict[str, dict]) -> str:
             "It can tell a prediction from noise; it cannot tell a model from the mean cycle, "
             "because the large differences between the joints' mean levels (knee near -40 "
             "deg, wrist near 0) make it high for any curve of the right shape. Compare models "
-            "by SEM and ICC per curve against the baselines, under leave-one-runner-out.")
+            "by RMSE per curve against the baselines, with the intervals over runners, under "
+            "leave-one-runner-out.")
 
 
 def duration_table(durations: dict[str, pd.DataFrame]) -> pd.DataFrame:
@@ -216,12 +253,24 @@ def comparison_section(reports: dict[str, dict], res, buttons=lambda: None) -> N
     st.subheader("Every model beside every baseline, on the same folds")
     st.markdown(flat_text(res))
     sh.show_table(headline_table(reports).round(3), "validation_headline", "val_headline")
-    st.caption("Means over the held-out observations' moving angle curves (SEM, ICC and RMSE "
+    st.caption("Means over the held-out observations' moving angle curves (RMSE, SEM and ICC "
                "per curve) and over the observations (ICC per observation, all angles, the "
-               "paper's Fig. 4). SEM / baseline: the model's SEM over that baseline's, on the "
-               "same folds (below 1: better than it). Baselines: the training rows' mean "
-               "cycle; least squares of every sample on speed alone; on age, sex, height, "
-               "weight and speed. Lower is better for SEM and RMSE, higher for ICC.")
+               "paper's Fig. 4). RMSE is the accuracy figure; the SEM is the paper's (the "
+               "error left after what the ICC counts as agreement: a curve wrong by a "
+               "constant offset can have a small SEM). Baselines: the training rows' mean "
+               "cycle; least squares on speed, on speed and its square (also on symmetrised "
+               "strides); the nearest speeds; a ridge on every input; and the unpenalised "
+               "fit on every input. Lower is better for RMSE and SEM, higher for ICC.")
+    comparisons = comparison_table(reports)
+    st.subheader("Is the difference real? Each comparison with its interval over runners")
+    st.markdown(comparison_text(comparisons))
+    sh.show_table(comparisons.round(3), "validation_comparisons", "val_comparisons")
+    st.caption(f"RMSE ratio: the model's mean RMSE over the baseline's (below 1: lower). The "
+               f"interval resamples the held-out runners ({bm.N_BOOTSTRAP} bootstrap "
+               "resamples, paired: both models on the same runners); with a few runners a "
+               "percentile interval is optimistic, so the sign test and the Wilcoxon test "
+               "over the runners' own means are beside it. *better* or *worse* only where the "
+               "interval excludes 1; otherwise *indistinguishable*.")
     st.info(observation_icc_text(reports))
     buttons()
     st.subheader("Per joint group")
@@ -230,17 +279,20 @@ def comparison_section(reports: dict[str, dict], res, buttons=lambda: None) -> N
                "head) and arms (shoulder girdles to hands); empty where the cohort does not "
                "measure the group.")
     coverage = coverage_table(reports)
-    st.subheader("Prediction band: coverage on held-out runners")
+    st.subheader("Prediction bands: coverage on held-out runners")
     if coverage.empty:
         st.markdown("No model validated here has a prediction band (the PLS presets "
-                    "predict the average runner only; the *mixed* preset has one).")
+                    "predict the average runner only; the *mixed* preset has two).")
     else:
         st.markdown(coverage_text(coverage, res.protocol))
         sh.show_table(coverage.round(1), "validation_band_coverage", "val_coverage")
-        st.caption("% of the held-out runners' measured samples inside the model's 90 % band "
-                   "(the band estimated inside each fold from that fold's own "
-                   "cross-validation residuals): every scored angle, the moving ones, and "
-                   "the moving ones of each joint group. Target: 85-95 %.")
+        st.caption("Pointwise band: % of the held-out runners' measured samples inside it; "
+                   "whole-curve band: % of their curves wholly inside it. Both are "
+                   "cross-validated residual bands, estimated inside each fold from that "
+                   "fold's own leave-one-runner-out residuals, the runner as the unit. "
+                   "Moving angles, with the 95 % interval over runners and the runners' "
+                   "range, then every scored angle and each joint group. Targets: pointwise "
+                   ">= 88 %, whole-curve 85-95 %.")
     st.subheader("Stride duration")
     durations = duration_table({p: r["duration"] for p, r in reports.items()})
     st.markdown(duration_text(durations))
@@ -255,15 +307,13 @@ def comparison_section(reports: dict[str, dict], res, buttons=lambda: None) -> N
 
 
 def coverage_text(coverage: pd.DataFrame, protocol: str) -> str:
-    """One sentence per model with a band: its coverage over every angle, and the range
-    over the joint groups."""
-    parts = []
-    for row in coverage.to_dict("records"):
-        groups = [row[g] for g in bm.JOINT_GROUPS if np.isfinite(row[g])]
-        parts.append(f"{row['model']}: **{row['all']:.1f} %** of the held-out samples inside "
-                     f"its 90 % band ({min(groups):.1f}-{max(groups):.1f} % by joint group)")
+    """One sentence per band: its coverage over the moving angles with the interval."""
+    parts = [f"{row['model']}, {row['band']} band: **{row['moving']:.1f} %** "
+             f"(95 % interval over runners {row['95 % interval, low']:.1f}-"
+             f"{row['95 % interval, high']:.1f} %; runners {row['runners, min']:.0f}-"
+             f"{row['runners, max']:.0f} %)" for row in coverage.to_dict("records")]
     note = ("" if protocol != "loo" else " Leaving one observation out, the model has seen "
-            "the runner's other trials, so a band built for new runners covers more.")
+            "the runner's other trials, so bands built for new runners cover more.")
     return "; ".join(parts) + "." + note
 
 
@@ -358,7 +408,7 @@ def measured_vs_predicted(res, obs, ranked: pd.DataFrame) -> None:
                                                  height_m=height, figure_height=520, **view),
                        f"obs{i}_runners", "val_anim", png=False)
         st.caption("The measured runner keeps its measured root; the predicted one gets its "
-                   "root from contact, as the generator writes it. " + sh.RUNNER_CAPTION)
+                   "feet locked on the floor, as the generator writes it. " + sh.RUNNER_CAPTION)
     with c2:
         sh.show_figure(bm.fig_cycle_with_spread(predicted, CURVES, name="predicted",
                                                 others={"measured": measured}),
@@ -370,18 +420,21 @@ def render() -> None:
     sh.cohort_caption()
     sh.guide(
         "Each fold refits the whole generator without the held-out runner, predicts their "
-        "strides from age, sex, height, weight and speed, and scores them beside three "
-        "baselines fitted on the same rows (the mean cycle; least squares on speed; on all "
-        "inputs): the mixed model, the paper's method and the default, over the curves that "
-        "move, per joint group, with the prediction band's coverage and the stride duration.",
-        "Read the SEM / baseline columns: below 1, the model beats that baseline on runners "
-        "it never saw. Switch the protocol: leaving one *observation* out lets the model see "
-        "the same runner's other speeds, leaving one *runner* out does not. Then open the "
-        "worst observation and compare its measured and predicted curves.",
+        "strides from age, sex, height, weight and speed, and scores them beside simple "
+        "baselines fitted on the same rows (the mean cycle; least squares on speed, with its "
+        "square; the nearest speeds; a ridge on every input): the mixed model, the paper's "
+        "method and pls-runner, over the curves that move, per joint group, with the "
+        "prediction bands' coverage and the stride duration.",
+        "Read the comparisons: an RMSE ratio below 1 whose interval over runners stays below "
+        "1 is a model that predicts runners it never saw better than that baseline; an "
+        "interval across 1 means the two are indistinguishable on this cohort. Switch the "
+        "protocol: leaving one *observation* out lets the model see the same runner's other "
+        "speeds, leaving one *runner* out does not. Then open the worst observation.",
         "A high ICC per observation does not mean a good model: the mean cycle scores nearly "
-        "the same (the note under the table). Judge by SEM and ICC per curve against the "
-        "baselines, joint by joint, under leave-one-runner-out, which is what a new runner "
-        "would get. Flat curves are kept apart: their small errors say little.")
+        "the same (the note under the table). Judge by RMSE per curve (the error in degrees) "
+        "against the strongest baseline, with its interval over runners, under "
+        "leave-one-runner-out, which is what a new runner would get. The SEM is the paper's "
+        "figure. Flat curves are kept apart: their small errors say little.")
     protocol = st.radio("Protocol", list(PROTOCOLS), format_func=PROTOCOLS.get,
                         key="val_protocol", horizontal=True)
     src = sh.source()

@@ -1,6 +1,6 @@
-"""Copy the BMC-RIC running data (CC BY 4.0) into biomotion/datasets/data/bmc-ric/ in the form the data layer reads.
+"""Copy the BMC-RIC running data (CC BY 4.0) into data/bmc-ric/ in the form the data layer reads.
 
-    python scripts/bundle_bmc_ric.py [--data ../shared/datasets/bmc-ric-running] [--out biomotion/datasets/data/bmc-ric]
+    python scripts/bundle_bmc_ric.py [--data ../shared/datasets/bmc-ric-running] [--out data/bmc-ric]
 
 Kept, byte-identical (so provenance.tsv's git blobs still verify): the 46 ``angles/*angs.txt``
 tables, ``metadata.csv``, ``bmc_to_rbds_match.csv``, ``RBDSinfo.txt``, ``LICENSE.txt``.
@@ -25,7 +25,7 @@ README = """# BMC-RIC treadmill running (real data, CC BY 4.0)
 
 46 runners (23 BMC + 23 RIC), one treadmill speed (~2.5 m/s), time-normalised (101-point)
 right hip, knee and ankle 3-D angles of 13-75 strides per runner, with age, height and mass.
-Read it with `biomotion.load_cohort("bmc-ric")` or `biomotion.read_bmc_ric("biomotion/datasets/data/bmc-ric")`.
+Read it with `biomotion.load_cohort("bmc-ric")` or `biomotion.read_bmc_ric("data/bmc-ric")`.
 
 ## Source and attribution
 Files copied unchanged from the public repository regifukuchi/BMC-RIC-running-biomechanics
@@ -49,7 +49,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path,
                         default=ROOT.parent / "shared" / "datasets" / "bmc-ric-running")
-    parser.add_argument("--out", type=Path, default=ROOT / "biomotion" / "datasets" / "data" / "bmc-ric")
+    parser.add_argument("--out", type=Path, default=ROOT / "data" / "bmc-ric")
     args = parser.parse_args(argv)
     angles = sorted((args.data / "angles").glob("*angs.txt"))
     if len(angles) != 46:

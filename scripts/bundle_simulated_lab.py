@@ -1,6 +1,6 @@
 """Commit-sized outputs of the default simulated lab (seed 0, 18 runners, N = 50).
 
-Writes ``biomotion/datasets/data/simulated-lab/bundle/``: ``cohort.csv`` (the metadata table),
+Writes ``data/simulated-lab/bundle/``: ``cohort.csv`` (the metadata table),
 ``observations.csv.gz`` (steps 1-3: the paper's W), ``report.csv`` (the
 cleaning report) and ``key.txt`` (package version + calibration hash: the
 bundle is used only while it matches).  The raw BVH trials (~80 MB) are not
@@ -16,18 +16,13 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
-from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 
 def main() -> int:
     with tempfile.TemporaryDirectory() as cache:
         os.environ["BIOMOTION_CACHE"] = cache  # a fresh run, not a cached one
         import biomotion
-        from biomotion.datasets._registry import BUNDLE, _cache_key
-        from biomotion.core._atomic import atomic_write
+        from biomotion import SIMULATED_LAB_BUNDLE as BUNDLE, atomic_write, data_key
 
         cohort = biomotion.load_cohort("simulated-lab")
         obs, report = biomotion.extract_observations(cohort, n_samples=50)
@@ -44,7 +39,7 @@ def main() -> int:
         with atomic_write(BUNDLE / "report.csv", newline="") as fh:
             table.to_csv(fh, index=False)
         with atomic_write(BUNDLE / "key.txt") as fh:
-            fh.write(_cache_key() + "\n")
+            fh.write(data_key() + "\n")
         print(report.summary())
         print(f"wrote {BUNDLE} ({len(obs)} observations)")
     return 0

@@ -2,14 +2,14 @@
 
 Run once from the repository root (reads ../shared/datasets/hamner2013-running):
 
-    python scripts/calibrate_hamner.py [--data DIR] [--out biomotion/datasets/data/calibration]
+    python scripts/calibrate_hamner.py [--data DIR] [--out data/calibration]
 
 Writes ``hamner2013.npz`` (derived statistics only, ``allow_pickle=False``) and
 ``hamner2013.json`` (a card: citation, method, figures).  The raw files are
 never copied.  Per trial: right foot strikes from the kinematics (step 1,
 ``biomotion.detect_foot_strikes``), every full stride normalised to 100
 samples (``biomotion.normalise_stride``); per runner x speed the mean stride;
-then :func:`biomotion.datasets._calibration.fit_cycle_model`.  The contact phases
+then :func:`biomotion.fit_cycle_model`.  The contact phases
 (touchdowns and toe-offs of both feet after each heel-forward event) come from the
 trials' force plates (``grf/``, ``biomotion.force_plate_events``); only their
 per-trial medians enter the model.
@@ -31,9 +31,7 @@ import numpy as np
 import pandas as pd
 
 import biomotion
-from biomotion.datasets._calibration import fit_cycle_model
-from biomotion.core._atomic import atomic_write
-from biomotion.steps._normalisation import normalise_stride
+from biomotion import atomic_write, fit_cycle_model, normalise_stride
 
 ROOT = Path(__file__).resolve().parents[1]
 N_SAMPLES = 100
@@ -87,7 +85,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path,
                         default=ROOT.parent / "shared" / "datasets" / "hamner2013-running")
-    parser.add_argument("--out", type=Path, default=ROOT / "biomotion" / "datasets" / "data" / "calibration")
+    parser.add_argument("--out", type=Path, default=ROOT / "data" / "calibration")
     args = parser.parse_args(argv)
     subjects = pd.read_csv(args.data / "subjects.csv").set_index("subject")
     rows, means, observed = [], [], np.zeros(len(biomotion.VARIABLES), bool)

@@ -91,12 +91,10 @@ def execute(nb: nbformat.NotebookNode, where: Path, timeout: int = 600) -> None:
 
 def export(paths, out_dir: Path = OUT) -> dict[Path, tuple[int, float]]:
     """Export each lesson; returns page -> (figures, seconds)."""
-    sys.path.insert(0, str(ROOT / "scripts"))
-    from student_notebooks import student_version
-
     import plotly.offline
+    from student_notebooks import student_version  # beside this script, on its sys.path
 
-    from biomotion.core._atomic import atomic_write
+    from biomotion import atomic_write
 
     out_dir.mkdir(parents=True, exist_ok=True)
     with atomic_write(out_dir / PLOTLY_JS) as handle:

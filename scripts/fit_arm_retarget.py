@@ -2,7 +2,7 @@
 
 Run from the repository root (reads ../shared/datasets/hamner2013-running):
 
-    python scripts/fit_arm_retarget.py [--data DIR] [--out biomotion/datasets/data/calibration]
+    python scripts/fit_arm_retarget.py [--data DIR] [--out data/calibration]
 
 The same shoulder and elbow coordinates put the hands in different places on
 two skeletons.  Hamner & Delp's arms are Holzbaur et al.'s (2005) upper
@@ -41,8 +41,7 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 import biomotion
-from biomotion.core._atomic import atomic_write
-from biomotion.io._opensim import ARM_RETARGET_DEG, _read_motion_table
+from biomotion import ARM_RETARGET_DEG, atomic_write, read_mot_table
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Holzbaur arm of the gait2392 full-body model (m, generic 1.80 m model): shoulder centre
@@ -85,7 +84,7 @@ def main(argv=None) -> int:
     parser.add_argument("--data", type=Path,
                         default=ROOT.parent / "shared" / "datasets" / "hamner2013-running")
     parser.add_argument("--out", type=Path,
-                        default=ROOT / "biomotion" / "datasets" / "data" / "calibration")
+                        default=ROOT / "data" / "calibration")
     parser.add_argument("--every", type=int, default=2, help="use every k-th frame")
     args = parser.parse_args(argv)
     subjects = pd.read_csv(args.data / "subjects.csv").set_index("subject")
@@ -93,8 +92,7 @@ def main(argv=None) -> int:
     for path in sorted((args.data / "ik").glob("subject*_run*_ik_coords.mot")):
         subject = re.match(r"(subject\d+)_run", path.stem).group(1)
         height = float(subjects.loc[subject, "height_m"])
-        _, _, labels, table, _ = _read_motion_table(path, "an OpenSim .mot file")
-        coords = pd.DataFrame(table, columns=labels).iloc[::args.every]
+        coords = read_mot_table(path).iloc[::args.every]
         motion = biomotion.read_mot(path)
         values = motion.values[::args.every].copy()
         # undo the offsets read_mot applies, to fit them afresh

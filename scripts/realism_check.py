@@ -15,7 +15,9 @@ Figures printed (and used in docs/simulation.md):
 3. steps 1-3 on the default cohort: kept / rejected / failed, each against the planted truth;
 4. foot strikes: chosen stride start vs the nearest planted right foot strike;
 5. planted sex effect: women minus men, mean of the runners' peak stance hip adduction
-   (raw, and as the sex coefficient of an OLS on sex, speed and speed^2 over observations).
+   (raw, and as the sex coefficient of an OLS on sex, speed and speed^2 over observations);
+6. the pelvis path (issue 22): each observation's range of Pelvis.tx, ty and tz (forward
+   surge, bob, sway; cm), simulated beside the Hamner observations (median, min-max).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 import biomotion
-from biomotion.datasets._calibration import realism_table, stance_peaks, trial_mean_strides
+from biomotion import realism_table, stance_peaks, trial_mean_strides
 
 ROOT = Path(__file__).resolve().parents[1]
 HAMNER = ROOT.parent / "shared" / "datasets" / "hamner2013-running"
@@ -82,6 +84,17 @@ def pipeline_checks(folder: Path, obs, report) -> dict:
     }
 
 
+def pelvis_ranges(simulated, real) -> dict:
+    """Per observation, the range (cm) of each pelvis translation: median and min-max."""
+    out = {}
+    for j, name in enumerate(("Pelvis.tx", "Pelvis.ty", "Pelvis.tz")):
+        for label, obs in (("simulated", simulated), ("hamner", real)):
+            r = 100 * np.ptp(obs.W[:, :, j], axis=1)
+            out[f"{name} {label}"] = {"median": float(np.median(r)), "min": float(r.min()),
+                                      "max": float(r.max())}
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seed", type=int, default=0)
@@ -102,6 +115,8 @@ def main(argv=None) -> int:
         spread = table.groupby("variable")[["real_spread_deg", "sim_spread_deg"]].mean()
         print(spread.loc[list(COMPARED)].round(2).to_string())
         out["realism"] = table.to_dict(orient="records")
+        out["pelvis_range_cm"] = pelvis_ranges(obs, real)
+        print(json.dumps(out["pelvis_range_cm"], indent=1))
     else:
         print(f"{HAMNER} absent: realism figures skipped", file=sys.stderr)
     if args.json:

@@ -1,13 +1,24 @@
-"""Shared fixtures: the real data sets in ../shared (skipped where absent); private temp files."""
+"""Shared fixtures: the real data sets in ../shared (skipped where absent), private temp files,
+the app tests' cohort and upload; the tests' sys.path (the clone's app, benchmarks/)."""
 
 import os
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
+import biomotion as bm
+
 ROOT = Path(__file__).resolve().parents[1]
+# The one place the tests edit sys.path.  The app (biomotion_app/) is not in the installed
+# package: it runs from the repository, where `streamlit run app.py` finds it beside app.py,
+# so the tests import it from the clone.  benchmarks/ holds the independent forward
+# kinematics (benchmarks/independent_fk.py) that tests and benchmarks share.
+sys.path.insert(0, str(ROOT))
+sys.path.append(str(ROOT / "benchmarks"))
 # Strict mode: a bug (an exception that is not bad data) fails a test loudly, even where
 # biomotion reports and skips a failure in use (one trial of a cohort, the CLI; docs/security.md).
 os.environ.setdefault("BIOMOTION_STRICT", "1")
@@ -57,3 +68,25 @@ def private_tmpdir(tmp_path_factory):
         mp.setenv("TMPDIR", str(folder))
         mp.setattr(tempfile, "tempdir", str(folder))
         yield folder
+
+
+# ------------------------------------------------ the app's tests (tests/_app.py drives it)
+
+@pytest.fixture(scope="module")
+def simulated():
+    """The bundled simulated lab, as a cohort (its trials generated on first use)."""
+    return bm.load_cohort("simulated-lab")
+
+
+@pytest.fixture(scope="module")
+def good_upload(simulated):
+    """Eight trials of four simulated runners, as an upload (zip + CSV)."""
+    from _app import make_zip  # noqa: PLC0415 (imports streamlit, for the app's tests only)
+
+    rows = simulated.meta.groupby("subject").head(2).head(8)
+    members, table = {}, []
+    for i, row in rows.iterrows():
+        name = f"trials/{Path(row['file']).name}"
+        members[name] = simulated.path(i).read_bytes()
+        table.append({**row.to_dict(), "file": name})
+    return make_zip(members), pd.DataFrame(table).to_csv(index=False).encode()

@@ -23,8 +23,9 @@ from streamlit.testing.v1 import app_test as app_test_module
 
 import biomotion as bm
 
+from _app import APP, app, make_zip, rejected, upload
+
 ROOT = Path(__file__).resolve().parents[1]
-APP = str(ROOT / "app.py")
 PAGES = ["data", "pca", "parallel", "regression", "validation", "generator", "quiz", "own_data"]
 
 
@@ -50,26 +51,13 @@ def download(name: str) -> str:
     return data.decode() if isinstance(data, bytes) else data
 
 
-def app(page: str | None = None) -> AppTest:
-    at = AppTest.from_file(APP, default_timeout=300)
-    at.session_state["model_pa_iterations"] = 50
-    at.run()
-    if page:
-        at.switch_page(f"biomotion_app/{page}.py").run()
-    return at
-
-
 def no_problem(at: AppTest) -> None:
     assert not at.exception, [e.value for e in at.exception]
     assert not at.error, [e.value for e in at.error]
 
 
-@pytest.fixture(scope="module")
-def simulated():
-    return bm.load_cohort("simulated-lab")
-
-
-@pytest.mark.parametrize("page", PAGES)
+@pytest.mark.parametrize("page", [pytest.param(p, marks=pytest.mark.slow) if p == "validation" else p
+                                  for p in PAGES])  # the validation page validates at once
 def test_every_page_opens_with_its_teaching_box(page):
     at = app(page)
     no_problem(at)
@@ -94,6 +82,7 @@ def _shown_text(at: AppTest) -> str:
     return re.sub(r"\\+u002f", "/", "\n".join(walk(at._tree)))
 
 
+@pytest.mark.slow  # every page, a validation among them
 def test_no_server_path_on_any_page(monkeypatch, tmp_path):
     """Issue 13: the raw-trial figure's title showed the trial's path in the server cache."""
     import tempfile
@@ -122,13 +111,15 @@ def test_variables_read_by_their_anatomical_names():
     cycle = pd.read_csv(io.StringIO(download("runner_cycle.csv")))
     described = set(dictionary["column"])
     assert described == set(cycle.columns) - {"phase"}  # the band's columns too (mixed)
-    assert {"RightLowerLeg.z_lower", "RightLowerLeg.z_upper"} <= described
+    assert {"RightLowerLeg.z_pointwise_lower", "RightLowerLeg.z_pointwise_upper"} <= described
     rows = dictionary.set_index("column")
     knee = rows.loc["RightLowerLeg.z"]
     assert (knee["name"], knee["unit"]) == ("Right knee flexion/extension", "deg")
-    upper = rows.loc["RightLowerLeg.z_upper"]
+    upper = rows.loc["RightLowerLeg.z_pointwise_upper"]
     assert (upper["variable"], upper["unit"]) == ("RightLowerLeg.z", "deg")
-    assert upper["note"].startswith("upper edge of the prediction band")
+    assert upper["note"].startswith("upper edge of the pointwise 90 % prediction band")
+    assert rows.loc["RightLowerLeg.z_wholecurve_lower", "note"].startswith(
+        "lower edge of the whole-curve 90 % prediction band")
 
 
 def test_data_page_shows_the_cohort(simulated):
@@ -262,7 +253,7 @@ def test_regression_shows_the_mixed_model_then_the_papers_fit():
 
 def test_regression_tables_and_effects_in_degrees():
     at = app("regression")
-    at.selectbox(key="model_preset").set_value("default").run()
+    at.selectbox(key="model_preset").set_value("pls-runner").run()
     no_problem(at)
     assert not any("has no PLS step" in i.value for i in at.info)
     anova = pd.read_csv(io.StringIO(download("gender_anova.csv")))
@@ -271,7 +262,7 @@ def test_regression_tables_and_effects_in_degrees():
     assert {"PLS components", "a (men)", "b (women - men)"} <= set(coef.columns)
     tests = pd.read_csv(io.StringIO(download("gender_tests.csv")))
     assert list(tests.columns) == ["PC", "b", "p_trial", "p_runner", "runner_icc", "in_model"]
-    # The default preset's gender terms follow the runner-level test; the paper's the trial's.
+    # The pls-runner preset's gender terms follow the runner-level test; the paper's the trial's.
     np.testing.assert_array_equal(tests["in_model"], tests["p_runner"] < 0.05)
     shown = " ".join(m.value for m in at.markdown)
     assert "runner-level test" in shown and "not between a runner's trials" in shown
@@ -285,7 +276,7 @@ def test_regression_tables_and_effects_in_degrees():
     no_problem(at)
     mixed = pd.read_csv(io.StringIO(download("gender_tests.csv")))
     assert "p_mixed" in mixed.columns and mixed["p_mixed"].between(0, 1).all()
-    at.selectbox(key="model_preset").set_value("default").run()
+    at.selectbox(key="model_preset").set_value("pls-runner").run()
     effects = pd.read_csv(io.StringIO(download("effects_RightLowerLeg.z.csv")))
     assert list(effects["input change"])[:3] == ["height +10 cm", "weight +10 kg",
                                                  "speed +1 m/s"]
@@ -293,7 +284,7 @@ def test_regression_tables_and_effects_in_degrees():
     from biomotion_app import _shared as sh
     from biomotion_app.regression import input_effects, reference_runner
 
-    gen = sh.generator("simulated-lab", sh.N_SAMPLES, "default", 50, 0)
+    gen = sh.generator("simulated-lab", sh.N_SAMPLES, "pls-runner", 50, 0)
     names = [f for f in bm.CONTINUOUS_INPUTS if f in gen.factors_]
     k = gen.n_components_
     V = gen.pca_.components_[:k].reshape(k, sh.N_SAMPLES, 72)
@@ -304,6 +295,7 @@ def test_regression_tables_and_effects_in_degrees():
                                expected[:, bm.variable_index("RightLowerLeg.z")], atol=1e-6)
 
 
+@pytest.mark.slow  # a validation per setting
 def test_validation_runs_at_once_and_on_every_setting_change():
     at = app("validation")
     no_problem(at)
@@ -312,7 +304,7 @@ def test_validation_runs_at_once_and_on_every_setting_change():
     assert at.radio(key="val_protocol").value == "loso"  # leave one runner out by default
     assert "leave-one-subject-out" in at.code[0].value
     stats = pd.read_csv(io.StringIO(download("validation_stats.csv")))
-    assert len(stats["model"].unique()) == 4  # the generator and three baselines
+    assert len(stats["model"].unique()) == 1 + len(bm.BASELINES)  # the generator, the baselines
     worst = pd.read_csv(io.StringIO(download("worst_predicted.csv")))
     assert worst["rmse_deg"].is_monotonic_decreasing and (worst["rmse_deg"] > 0).all()
     beside = " ".join(i.value for i in at.info)
@@ -324,10 +316,11 @@ def test_validation_runs_at_once_and_on_every_setting_change():
     # for a button; the PLS presets and the baselines run at once.
     assert at.button(key="val_run_mixed")
     headline = pd.read_csv(io.StringIO(download("validation_headline.csv")))
-    assert list(headline["model"])[:2] == ["generator, default preset",
+    assert list(headline["model"])[:2] == ["generator, pls-runner preset",
                                            "generator, paper preset"]
 
 
+@pytest.mark.slow
 def test_validation_lists_both_presets_over_moving_curves():
     """Issue 15: every preset that runs at once, beside the baselines, over the moving
     curves (flat ones apart, by name), with RMSE per joint group and stride duration;
@@ -335,18 +328,20 @@ def test_validation_lists_both_presets_over_moving_curves():
     at = app("validation")
     no_problem(at)
     headline = pd.read_csv(io.StringIO(download("validation_headline.csv"))).set_index("model")
-    # Every model beside every baseline: mixed, default, paper, then the three baselines.
-    assert list(headline.index) == ["generator, mixed preset", "generator, default preset",
+    # Every model beside every baseline: mixed, pls-runner, paper, then every baseline.
+    assert list(headline.index) == ["generator, mixed preset", "generator, pls-runner preset",
                                     "generator, paper preset",
-                                    "baseline: grand mean cycle",
-                                    "baseline: least squares, speed only",
-                                    "baseline: least squares, all inputs"]
+                                    *(b.label for b in bm.BASELINES.values())]
+    assert list(headline.columns)[:2] == ["RMSE per curve (deg)",
+                                          "SEM per curve (deg, the paper's Fig. 5)"]
+    comparisons = pd.read_csv(io.StringIO(download("validation_comparisons.csv")))
+    assert set(comparisons["verdict"]) <= {"better", "worse", "indistinguishable"}
     groups = pd.read_csv(io.StringIO(download("validation_groups.csv"))).set_index("model")
     assert list(groups.index) == list(headline.index)
     assert {f"{m} {g}{u}" for m, u in (("SEM", " (deg)"), ("ICC", ""), ("RMSE", " (deg)"))
             for g in bm.JOINT_GROUPS} <= set(groups.columns)
     obs, _ = bm.load_observations("simulated-lab")
-    for preset in ("mixed", "default", "paper"):  # recomputed by the library, apart
+    for preset in ("mixed", "pls-runner", "paper"):  # recomputed by the library, apart
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = bm.validate(obs, "loso", preset=preset,
@@ -355,14 +350,15 @@ def test_validation_lists_both_presets_over_moving_curves():
         row = headline.loc[f"generator, {preset} preset"]
         np.testing.assert_allclose(row["RMSE per curve (deg)"],
                                    s[("rmse_per_curve_deg", "generator")], atol=5e-4)
-        np.testing.assert_allclose(row["SEM per curve (deg)"],
+        np.testing.assert_allclose(row["SEM per curve (deg, the paper's Fig. 5)"],
                                    s[("sem_per_curve_deg", "generator")], atol=5e-4)
-        for b, short in (("mean_cycle", "mean cycle"),
-                         ("least_squares_speed", "least squares, speed"),
-                         ("least_squares", "least squares, all inputs")):
-            np.testing.assert_allclose(row[f"SEM / {short}"], s[("sem_per_curve_deg",
-                                                                  "generator")]
-                                       / s[("sem_per_curve_deg", b)], atol=5e-4)
+        # each comparison with its interval over runners, as the library computes it
+        mine = comparisons[comparisons["model"] == f"generator, {preset} preset"]
+        lib = res.comparisons().query("model == 'generator'")
+        assert list(mine["against"]) == [bm.BASELINES[b].label for b in lib["reference"]]
+        np.testing.assert_allclose(mine["RMSE ratio"], lib["ratio"], atol=5e-4)
+        np.testing.assert_allclose(mine["95 % interval, high"], lib["ci_high"], atol=5e-4)
+        assert list(mine["verdict"]) == list(lib["verdict"])
         # Per joint group: the library's SEM; the ICC as a mean over the group's curves.
         np.testing.assert_allclose(groups.loc[f"generator, {preset} preset", "SEM knee (deg)"],
                                    s[("sem_deg_knee", "generator")], atol=5e-4)
@@ -372,19 +368,23 @@ def test_validation_lists_both_presets_over_moving_curves():
         np.testing.assert_allclose(groups.loc[f"generator, {preset} preset", "ICC hip"],
                                    hip["icc"].mean(), atol=5e-4)
         if preset == "mixed":
-            coverage_lib = res.band_coverage.set_index("group")["coverage"]
+            coverage_lib = res.band_coverage.set_index(["kind", "group"])
     np.testing.assert_allclose(headline.loc[bm.VALIDATION_MODELS["mean_cycle"],
-                                            "SEM per curve (deg)"],
+                                            "SEM per curve (deg, the paper's Fig. 5)"],
                                s[("sem_per_curve_deg", "mean_cycle")], atol=5e-4)
-    np.testing.assert_allclose(headline.loc[bm.VALIDATION_MODELS["least_squares_speed"],
-                                            "SEM / least squares, speed"], 1.0)
-    # The band's coverage per joint group: only the mixed model has a band.
+    # The bands' coverage: only the mixed model has bands, pointwise and whole-curve.
     coverage = pd.read_csv(io.StringIO(download("validation_band_coverage.csv")))
-    assert list(coverage["model"]) == ["generator, mixed preset"]
-    for group in ("all", "moving", *bm.JOINT_GROUPS):
-        np.testing.assert_allclose(coverage[group].iloc[0], 100 * coverage_lib[group],
+    assert list(coverage["model"]) == ["generator, mixed preset"] * 2
+    assert list(coverage["band"]) == ["pointwise", "whole-curve"]
+    for row in coverage.to_dict("records"):
+        lib = coverage_lib.loc[row["band"]]
+        for group in ("all", *bm.JOINT_GROUPS):
+            np.testing.assert_allclose(row[group], 100 * lib.loc[group, "coverage"], atol=0.05)
+        np.testing.assert_allclose(row["moving"], 100 * lib.loc["moving", "coverage"],
                                    atol=0.05)
-    assert 80 < coverage["all"].iloc[0] < 97
+        # inside its interval over runners
+        assert row["95 % interval, low"] <= row["moving"] <= row["95 % interval, high"]
+    assert 85 < coverage["moving"].iloc[0] < 95 and 85 < coverage["moving"].iloc[1] < 95
     # The paper's ICC per observation, with what it cannot tell apart, read from this run.
     note = next(i.value for i in at.info if "ICC per observation" in i.value)
     mean_cycle_icc = s[("icc_per_observation", "mean_cycle")]
@@ -423,9 +423,10 @@ def test_a_mixed_model_is_fitted_and_validated_once_for_every_seed():
     assert sh.validation_key("simulated-lab", 50, "loso", "mixed", 50, 7) == key
     assert sh.settings_free("mixed") and not sh.settings_free("paper")
     assert sh.validation_key("simulated-lab", 50, "loso", "paper", 50, 7)[-2:] == (50, 7)
-    assert sh.settings_used("default", 200, 3) == (200, 3)
+    assert sh.settings_used("pls-runner", 200, 3) == (200, 3)
 
 
+@pytest.mark.slow
 def test_validation_runs_a_slow_preset_on_request():
     """The matched preset (its null simulated in every fold) runs only when asked for, then
     joins the table; on BMC-RIC (45 x 450) that takes seconds."""
@@ -464,7 +465,7 @@ def test_quiz_keeps_score_and_reveals_both_curves():
     assert at.success[0].value.startswith("Right:")
     assert at.button(key="quiz_guess_A").disabled  # one guess per pair
     shown = _shown_text(at)
-    assert "real (measured)" in shown and "synthetic (model)" in shown
+    assert "real (measured)" in shown and "synthetic (sampled individual)" in shown
     at.button(key="quiz_next").click().run()
     no_problem(at)
     real = at.session_state["quiz_round"]["real"]
@@ -490,6 +491,7 @@ def test_quiz_shows_the_leave_one_runner_out_prediction():
     assert quiz.full_body(obs.observed)
 
 
+@pytest.mark.slow  # validates BMC-RIC
 def test_time_normalised_cohort_animates_at_predicted_cadence():
     """BMC-RIC has no stride durations or sexes for some runners: pages still work."""
     at = AppTest.from_file(APP, default_timeout=300)
@@ -522,7 +524,7 @@ def test_generator_inputs_warning_and_bvh_download():
     assert frames == round(2 * stride * 60)
     assert "Frame Time: 0.0166666" in text
     cycle = pd.read_csv(io.StringIO(download("runner_cycle.csv")))
-    assert cycle.shape == (50, 73 + 2 * 72)  # phase, 72 variables, each one's band edges
+    assert cycle.shape == (50, 73 + 4 * 72)  # phase, 72 variables, each one's two bands' edges
     # Outside the training range: a visible warning, still a runner.
     at.slider(key="gen_age").set_value(89.0).run()
     no_problem(at)
@@ -545,24 +547,28 @@ def test_generator_draws_the_band_and_exports_it():
     text = download("runner_cycle.csv")
     assert text == bm.csv_text(cycle.to_frame())
     frame = pd.read_csv(io.StringIO(text))
-    np.testing.assert_allclose(frame["RightLowerLeg.z_upper"] - frame["RightLowerLeg.z"],
+    np.testing.assert_allclose(frame["RightLowerLeg.z_pointwise_upper"] - frame["RightLowerLeg.z"],
                                cycle.band[:, bm.variable_index("RightLowerLeg.z")], atol=1e-9)
-    assert (frame["RightLowerLeg.z_lower"] < frame["RightLowerLeg.z_upper"]).all()
+    assert (frame["RightLowerLeg.z_pointwise_lower"] < frame["RightLowerLeg.z_pointwise_upper"]).all()
     traces = json.loads(at.get("plotly_chart")[-1].proto.spec)["data"]
     band = [t for t in traces if t.get("name") == "90 % prediction band"]
     assert len(band) == len(at.multiselect(key="gen_curves").value)  # one per panel
     knee = next(t for t in band if t["xaxis"] == "x2")  # the second panel: the right knee
     np.testing.assert_allclose(knee["y"][:50], cycle.upper[:, bm.variable_index(
         "RightLowerLeg.z")], atol=1e-9)
-    caption = next(c.value for c in at.caption if "prediction band from" in c.value)
+    caption = next(c.value for c in at.caption if "pointwise 90 % prediction band" in c.value)
     key = ("simulated-lab", sh.N_SAMPLES, "mixed", 50, 0)
     if sh.band_coverage(*key) is None:  # not validated yet on this server: no figure
         assert "covers" not in caption
         at.button(key="gen_coverage").click().run()
         no_problem(at)
     measured = sh.band_coverage(*key)
-    caption = next(c.value for c in at.caption if "prediction band from" in c.value)
-    assert f"covers {100 * measured['all']:.1f} % of held-out runners' samples" in caption
+    caption = next(c.value for c in at.caption if "pointwise 90 % prediction band" in c.value)
+    point = measured.loc[("pointwise", "moving")]
+    assert (f"covers {100 * point['coverage']:.1f} % of held-out runners' samples** (95 % "
+            f"interval over runners {100 * point['ci_low']:.1f}") in caption
+    assert f"whole-curve band {100 * measured.loc[('whole-curve', 'moving'), 'coverage']:.1f}" \
+        in caption
     assert not [b for b in at.button if b.key == "gen_coverage"]
     # The paper's method has no band: no band columns, and the page says so.
     at.selectbox(key="model_preset").set_value("paper").run()
@@ -595,9 +601,10 @@ def test_generator_shows_contact_timing_and_the_files_physics():
                                                           "speed_m_s")}
     cycle = gen.cycle(sex=at.radio(key="gen_sex").value, **inputs)
     metrics = {m.label: m.value for m in at.metric}
+    held = cycle.contact_phases()  # the written file's: issue 22
     assert metrics["Contact time"] == f"{1000 * cycle.contact_time_s:.0f} ms"
-    assert metrics["Duty factor"] == f"{cycle.contact.duty_factor:.2f}"
-    assert metrics["Flight"] == f"{100 * cycle.contact.flight_fraction:.0f} %"
+    assert metrics["Duty factor"] == f"{held.duty_factor:.2f}"
+    assert metrics["Flight"] == f"{100 * held.flight_fraction:.0f} %"
     assert any("fitted on the cohort's own toe-offs" in c.value for c in at.caption)
     assert any("kept at 100 %" in c.value for c in at.caption)
     physics = pd.read_csv(io.StringIO(download("runner_physics.csv")))
@@ -607,11 +614,18 @@ def test_generator_shows_contact_timing_and_the_files_physics():
     assert (physics["floor at mid-stance (cm)"].abs() < 1).all()
     assert (physics["slide (% of speed)"].abs() < 3).all()
     np.testing.assert_allclose(physics["flight acceleration (g)"].dropna(), 1, atol=0.15)
+    # the file's stances last what the page says, within a frame of the table's frame rate
+    frame_ms = 1000 * cycle.stride_duration_s / (2 * cycle.n_samples)
+    right = physics[physics["foot"] == "right"]["contact (ms)"]
+    assert (np.abs(right - 1000 * cycle.contact_time_s) <= frame_ms + 0.01).all()  # 3 decimals
+    assert (physics[["hip change (deg)", "knee change (deg)", "ankle change (deg)"]] >= 0).all().all()
+    corrections = pd.read_csv(io.StringIO(download("runner_corrections.csv")))
+    assert len(corrections) == 18 and (corrections["largest change (deg)"] < 10).all()
     # Far outside the training range the pose is shrunk to the range of motion, and shown
     # (the default preset's straight line leaves the table at 7.5 m/s; the mixed model's
     # shrunk speed effect does not).
-    at.selectbox(key="model_preset").set_value("default").run()
-    gen = sh.generator("simulated-lab", sh.N_SAMPLES, "default", 50, 0)
+    at.selectbox(key="model_preset").set_value("pls-runner").run()
+    gen = sh.generator("simulated-lab", sh.N_SAMPLES, "pls-runner", 50, 0)
     at.slider(key="gen_speed_m_s").set_value(7.5).run()
     no_problem(at)
     with warnings.catch_warnings(record=True) as caught:
@@ -626,11 +640,11 @@ def test_generator_shows_contact_timing_and_the_files_physics():
 
 
 def test_animated_runner_has_its_feet_on_the_floor():
-    """The 3-D runner plays cycle.to_motion (root from contact): each foot is marked in
+    """The 3-D runner plays cycle.to_motion (feet locked on the floor): each foot is marked in
     contact for about its stance, and the loop stays in place."""
     from biomotion_app import _shared as sh
 
-    gen = sh.generator("simulated-lab", sh.N_SAMPLES, "default", 50, 0)
+    gen = sh.generator("simulated-lab", sh.N_SAMPLES, "pls-runner", 50, 0)
     cycle = gen.cycle(age=30, sex="F", height_m=1.68, weight_kg=60, speed_m_s=3.5)
     motion = sh.in_place(cycle)[0]
     assert motion.n_frames == cycle.n_samples
@@ -669,49 +683,6 @@ def test_random_runner_sets_plausible_inputs():
 
 # --------------------------------------------------------------------- uploads
 
-def _zip(members: dict) -> bytes:
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as z:
-        for name, data in members.items():
-            z.writestr(name, data)
-    return buf.getvalue()
-
-
-@pytest.fixture(scope="module")
-def good_upload(simulated):
-    """Eight trials of four simulated runners, as an upload (zip + CSV)."""
-    rows = simulated.meta.groupby("subject").head(2).head(8)
-    members, table = {}, []
-    for i, row in rows.iterrows():
-        name = f"trials/{Path(row['file']).name}"
-        members[name] = simulated.path(i).read_bytes()
-        table.append({**row.to_dict(), "file": name})
-    return _zip(members), pd.DataFrame(table).to_csv(index=False).encode()
-
-
-def upload(at: AppTest, zip_bytes: bytes | None, csv_bytes: bytes | None = None,
-           zip_name: str = "cohort.zip") -> AppTest:
-    if zip_bytes is not None:
-        at.file_uploader(key="own_zip").set_value((zip_name, zip_bytes, "application/zip"))
-    if csv_bytes is not None:
-        at.file_uploader(key="own_csv").set_value(("meta.csv", csv_bytes, "text/csv"))
-    at.run()
-    return at.button(key="own_check").click().run()
-
-
-def rejected(at: AppTest, *needles: str) -> pd.DataFrame | None:
-    assert not at.exception, [e.value for e in at.exception]
-    assert at.session_state["cohort"] == "simulated-lab"  # never replaced by a bad upload
-    assert at.error, "expected an error message"
-    shown = " ".join(e.value for e in at.error)
-    assert "unchanged" in shown
-    table = at.dataframe[0].value if len(at.dataframe) else None
-    text = shown + ("" if table is None else table.to_csv())
-    for needle in needles:
-        assert needle in text, text
-    return table
-
-
 def test_good_upload_becomes_the_cohort(good_upload):
     at = upload(app("own_data"), *good_upload)
     assert not at.exception and not at.error, [e.value for e in at.error]
@@ -724,6 +695,7 @@ def test_good_upload_becomes_the_cohort(good_upload):
     no_problem(at)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", ["mixed", "paper"])
 def test_every_page_with_each_method_twice_across_cohorts(preset, good_upload):
     """Issue 11: every page runs with the mixed model (the default) and the paper's, twice,
@@ -756,12 +728,12 @@ def test_upload_wrong_file_types(good_upload):
     members = {"notes.docx": b"x", "t.c3d": b"x"}
     with zipfile.ZipFile(io.BytesIO(zip_bytes)) as z:
         members.update({n: z.read(n) for n in z.namelist()})
-    table = rejected(upload(app("own_data"), _zip(members), csv), "notes.docx", "t.c3d")
+    table = rejected(upload(app("own_data"), make_zip(members), csv), "notes.docx", "t.c3d")
     assert list(table.columns) == ["file", "row", "problem", "fix"]
 
 
 def test_upload_zip_without_trials():
-    rejected(upload(app("own_data"), _zip({"readme.txt": b"hello"}), b"subject\n"),
+    rejected(upload(app("own_data"), make_zip({"readme.txt": b"hello"}), b"subject\n"),
              "no trial")
 
 
@@ -770,7 +742,7 @@ def test_upload_not_a_zip():
 
 
 def test_upload_path_escape_is_refused(good_upload):
-    rejected(upload(app("own_data"), _zip({"../evil.bvh": b"x", "/abs.bvh": b"x"}),
+    rejected(upload(app("own_data"), make_zip({"../evil.bvh": b"x", "/abs.bvh": b"x"}),
                     good_upload[1]), "../evil.bvh", "absolute path")
 
 
@@ -791,7 +763,7 @@ def test_upload_csv_impossible_value(good_upload):
 def test_upload_broken_bvh(good_upload):
     csv = pd.read_csv(io.BytesIO(good_upload[1])).head(4)
     members = {f: b"HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n" for f in csv["file"]}
-    at = upload(app("own_data"), _zip(members), csv.to_csv(index=False).encode())
+    at = upload(app("own_data"), make_zip(members), csv.to_csv(index=False).encode())
     rejected(at, csv["file"].iloc[0])
 
 
@@ -810,5 +782,5 @@ def test_unpack_keeps_members_inside_the_folder(tmp_path, good_upload):
     files = [p for p in tmp_path.rglob("*") if p.is_file()]
     assert all(tmp_path in p.resolve().parents for p in files)
     with pytest.raises(_upload.UploadError) as err:
-        _upload.unpack(_zip({"a/../../x.bvh": b"1"}), "c.zip", b"x", root=tmp_path)
+        _upload.unpack(make_zip({"a/../../x.bvh": b"1"}), "c.zip", b"x", root=tmp_path)
     assert "'..'" in err.value.to_frame()["problem"].iloc[0]

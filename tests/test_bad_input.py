@@ -23,6 +23,7 @@ leg coordinates) skip without ``../shared/datasets``.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import hashlib
 import io
 import json
@@ -40,10 +41,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import biomotion as bm
+from biomotion.datasets._paths import package_data
 from biomotion.cli import main
 from conftest import SHARED
-from synthetic import running_trial
-from test_validation import synthetic
+from _cohorts import running_trial, synthetic
 
 # --------------------------------------------------------------------------- base files
 
@@ -71,7 +72,7 @@ def base(tmp_path_factory) -> dict[str, bytes]:
                     "S01,t1,strides.csv,F,30,1.75,65,3.0\n")
     obs = synthetic(n_subjects=6, speeds=(2.5, 3.5, 4.5), n_samples=16)
     obs.to_csv(folder / "obs.csv")
-    gen = bm.BioMotionGenerator(pa_iterations=20).fit(obs)
+    gen = bm.BioMotionGenerator(regression="pls", pa_iterations=20).fit(obs)
     bm.save_generator(gen, folder / "model.npz")
     hamner = SHARED / "hamner2013-running" / "ik" / "subject01_run200_ik_coords.mot"
     return {"run.bvh": (folder / "run.bvh").read_bytes(), "trial.mot": mot.encode(),
@@ -359,6 +360,14 @@ MOT_CASES = [
     mot("latin1", lambda ls: ("\n".join(ls) + "caf\xe9").encode("latin-1"), "not a text file"),
     mot("huge-values", lambda ls: ls[:6] + ["\t".join([f"{i * 0.01:g}"] + ["1e300"] * 6)
                                             for i in range(60)], "trial.mot"),
+    # issue 25: rows missing in the middle are a gap (where), not "truncated"
+    mot("gap-in-the-middle", lambda ls: ls[:26] + ls[46:], "nRows=60", "a gap between t=0.19 "
+        "and t=0.4 s", "line 26 to line 27", "about 20 rows"),
+    real_mot("gap-of-60-rows", lambda labels, t: (labels, np.delete(t, range(200, 260), 0)),
+             "nRows=", "a gap between", "about 60 rows"),
+    dataclasses.replace(real_mot("height-the-legs-do-not-fit", lambda labels, t: (labels, t),
+                                 "1.2 m skeleton", "legs fit a body of about 1.8"),
+                        argv=["strides", "{d}/trial.mot", "--height", "1.2"]),
 ]
 
 
@@ -453,6 +462,7 @@ def cohort(id: str, rows, *needles: str, header: str = COHORT_HEADER, extra=None
     """A case: a cohort CSV (``header`` + ``rows``) beside the good BVH, through ``cycles``."""
     def files(d: Path, b: dict) -> None:
         (d / "run.bvh").write_bytes(b["run.bvh"])
+        (d / "run2.bvh").write_bytes(b["run.bvh"])  # a second row's own trial
         text = raw if raw is not None else ("\n".join([header, *rows]) + "\n").encode()
         (d / "cohort.csv").write_bytes(text)
         if extra:
@@ -491,7 +501,8 @@ COHORT_CASES = [
           "subject": {"empty": ""}, "trial": {"empty": ""}, "file": {"empty": ""},
       }.items() for label, value in cases.items()],
     cohort("duplicate-trial", [GOOD_ROW, GOOD_ROW], "row 3", "S01/t1", "line 2"),
-    cohort("age-partly-empty", [GOOD_ROW, _row(trial="t2", age="")], "row 3", "'age'",
+    cohort("age-partly-empty", [GOOD_ROW, _row(trial="t2", file="run2.bvh", age="")], "row 3",
+           "'age'",
            "whole column"),
     cohort("file-missing", [_row(file="nope.bvh")], "row 2", "nope.bvh", "existing file"),
     cohort("file-wrong-type", [_row(file="notes.docx")], "row 2", "notes.docx", ".bvh"),
@@ -501,15 +512,17 @@ COHORT_CASES = [
            extra=lambda d, b: (d / "sub.bvh").mkdir()),
     cohort("file-name-too-long", [_row(file="x" * 5000 + ".bvh")], "row 2", "xxxx"),
     cohort("blank-lines-then-bad", ["", "", GOOD_ROW.replace("t1", "t0"), "",
-                                    _row(trial="t2", height_m="175")], "row 6", "'175'"),
+                                    _row(trial="t2", file="run2.bvh", height_m="175")],
+           "row 6", "'175'"),
     cohort("quoted-multiline-then-bad", ['S01,"first\nline",run.bvh,F,30,1.75,65,3.0',
-                                         _row(trial="t2", age="old")], "row 4", "'old'"),
+                                         _row(trial="t2", file="run2.bvh", age="old")],
+           "row 4", "'old'"),
     cohort("bom-then-bad", [], "row 2", "'X'",
            raw=("\ufeff" + COHORT_HEADER + "\n" + _row(sex="X") + "\n").encode()),
     cohort("crlf-then-bad", [], "row 3", "'abc'",
-           raw=(COHORT_HEADER + "\r\n" + GOOD_ROW + "\r\n" + _row(trial="t2", age="abc")
-                + "\r\n").encode()),
-    cohort("many-problems", [_row(age="x"), _row(trial="t2", sex="Q"),
+           raw=(COHORT_HEADER + "\r\n" + GOOD_ROW + "\r\n"
+                + _row(trial="t2", file="run2.bvh", age="abc") + "\r\n").encode()),
+    cohort("many-problems", [_row(age="x"), _row(trial="t2", file="run2.bvh", sex="Q"),
                              _row(trial="t3", file="none.bvh")], "3 problem(s)", "row 2",
            "row 3", "row 4"),
     cohort("static-missing", [_row() + ",none.bvh"], "row 2", "none.bvh", "static_file",
@@ -528,6 +541,31 @@ COHORT_CASES = [
            extra=lambda d, b: (d / "t.csv").write_text("stride,sample,Head.z\n0,0,x\n")),
     Case("cohort-missing", ["cycles", "{d}/nope.csv", "-o", "{d}/out.csv"],
          ("nope.csv", "not found")),
+    # issue 25: inconsistent data, named
+    *[cohort(f"subject-{col}-differs", [GOOD_ROW, _row(trial="t2", file="run2.bvh", **{col: v})],
+             "row 3", f"one {col} for subject 'S01'", *shown)
+      for col, v, shown in (("sex", "M", ("F on row 2", "M on row 3")),
+                            ("age", "70", ("30 years on row 2", "70 years on row 3")),
+                            ("height_m", "1.20", ("1.75 m on row 2", "1.2 m on row 3")),
+                            ("weight_kg", "95", ("within 3 kg", "95 kg on row 3")))],
+    cohort("file-twice-two-subjects", [GOOD_ROW, _row(subject="S02", sex="M")], "row 3",
+           "run.bvh", "row 2 names it too"),
+    cohort("file-four-times", [_row(trial=f"t{k}") for k in range(4)], "3 problem(s)",
+           "row 3", "row 4", "row 5", "row 2 names it too"),
+    cohort("file-twice-through-dot", [GOOD_ROW, _row(trial="t2", file="./run.bvh")], "row 3",
+           "./run.bvh", "row 2 names it too"),
+    cohort("file-twice-through-symlink", [GOOD_ROW, _row(trial="t2", file="link.bvh")],
+           "row 3", "link.bvh", "row 2 names it too",
+           extra=lambda d, b: (d / "link.bvh").symlink_to(d / "run.bvh")),
+    cohort("subject-bidi", [_row(subject="S\u202e10S")], "row 2", "U+202E", "'subject'"),
+    cohort("file-bidi", [_row(file="run\u202ehvb.bvh")], "row 2", "U+202E", "'file'"),
+    cohort("subject-latin1", [], "line 2", "not UTF-8", "0xe9",
+           raw=(COHORT_HEADER + "\n").encode() + "S\xe9b,t1,run.bvh,F,30,1.75,65,3.0\n".encode(
+               "latin-1")),
+    cohort("speed-twice-the-motion", [_row(speed_m_s="6.0")], "no trial kept", "row 2 (S01 t1)",
+           "speed_m_s 6", "runs at 3.0", "within 30 %"),
+    cohort("height-vs-skeleton", [_row(height_m="1.20")], "no trial kept", "row 2 (S01 t1)",
+           "height_m 1.2", "1.75 m tall", "within 20 %"),
 ]
 
 
@@ -787,6 +825,56 @@ def _two_tables(d: Path, b: dict) -> None:
     synthetic(n_subjects=3, speeds=(3.0,), n_samples=12).to_csv(d / "obs12.csv")
 
 
+def _obs_and_cohort(d: Path, b: dict) -> None:
+    _obs_file(d, b)
+    _cohort_files(d, b)
+
+
+def _static_cohort(d: Path, b: dict) -> None:
+    _cohort_files(d, b)
+    (d / "still.bvh").write_bytes(b["run.bvh"])
+    (d / "static.csv").write_text(f"{COHORT_HEADER},static_file\n{GOOD_ROW},still.bvh\n")
+
+
+def _link_to_trial(d: Path, b: dict) -> None:
+    _cohort_files(d, b)
+    (d / "link.csv").symlink_to(d / "run.bvh")
+
+
+def _link_to_cohort(d: Path, b: dict) -> None:
+    _cohort_files(d, b)
+    (d / "link.csv").symlink_to(d / "cohort.csv")
+
+
+def _hard_link_to_model(d: Path, b: dict) -> None:
+    _model_file(d, b)
+    os.link(d / "model.npz", d / "same.bvh")
+
+
+def _dangling_link(d: Path, b: dict) -> None:
+    _model_file(d, b)
+    (d / "dangling.bvh").symlink_to(d / "nowhere" / "x.bvh")
+
+
+def _fifo(d: Path, b: dict) -> None:
+    _model_file(d, b)
+    os.mkfifo(d / "pipe.bvh")
+
+
+def _thesis(d: Path, b: dict) -> None:
+    (d / "thesis" / "sub").mkdir(parents=True)
+    (d / "thesis" / "thesis.docx").write_bytes(b"PK my thesis")
+    (d / "thesis" / "sub" / "raw.bvh").write_bytes(b["run.bvh"])
+
+
+def _fake_lab(d: Path, b: dict) -> None:
+    _thesis(d, b)
+    (d / "thesis" / "truth.json").write_text('{"simulated": "yes", "trials": []}')
+
+
+_BMC = package_data() / "bmc-ric"  # the repository's data/ or the installed package data
+
+
 def cli(id: str, argv: list[str], *needles: str, files=_model_file):
     return Case(f"cli-{id}", argv, needles, files)
 
@@ -876,6 +964,57 @@ ARG_CASES = [
     cli("unknown-command", ["dance"], "argument COMMAND", "dance"),
     cli("no-command", [], "COMMAND"),
     cli("cache-unknown-flag", ["cache", "--purge"], "--purge"),
+    # issue 25: strict numbers (Python's int() and float() take these)
+    *[cli(f"generate{flag}-{label}", _with(GEN, flag, value), f"argument {flag}", repr(value))
+      for flag, label, value in (("--cycles", "underscore", "4_0"),
+                                 ("--cycles", "arabic-indic", "\u0664"),
+                                 ("--cycles", "fullwidth", "\uff14"),
+                                 ("--fps", "underscore", "1_20"),
+                                 ("--height", "arabic-indic", "\u0661.\u0667\u0665"),
+                                 ("--speed", "devanagari", "\u0969"),
+                                 ("--weight", "exponent-inf", "1e999"))],
+    cli("fit--seed-underscore", _with(FIT, "--seed", "1_0"), "argument --seed", "'1_0'",
+        files=_obs_file),
+    cli("generate-bmi-from-height-and-weight",
+        _with(_with(GEN, "--height", "0.5"), "--weight", "300"), "--height 0.5",
+        "--weight 300", "BMI of 1200", "8-80"),
+    cli("generate-mass-from-height-and-bmi",
+        [a for a in _with(GEN, "--height", "2.5") if a not in ("--weight", "65")]
+        + ["--bmi", "80"], "--height 2.5", "--bmi 80", "body mass of 500", "20-300 kg"),
+    # issue 25: every input of the command, resolved through links, is refused as an output
+    cli("fit-output-is-a-trial", ["fit", "{d}/cohort.csv", "-o", "{d}/run.bvh"], "-o",
+        "file 'run.bvh' of the cohort table", "never overwrites an input", files=_cohort_files),
+    cli("fit-output-is-a-pool-with-table", FIT + ["--pool-with", "{d}/obs12.csv", "-o",
+                                                 "{d}/obs12.csv"],
+        "-o", "the --pool-with table", "never overwrites an input", files=_two_tables),
+    cli("fit-output-is-a-trial-of-a-pool-with-table",
+        FIT + ["--pool-with", "{d}/cohort.csv", "-o", "{d}/run.bvh"], "-o",
+        "file 'run.bvh' of the --pool-with table", files=_obs_and_cohort),
+    cli("fit-output-is-a-static-trial", ["fit", "{d}/static.csv", "-o", "{d}/still.bvh"],
+        "static_file 'still.bvh'", files=_static_cohort),
+    cli("fit-output-inside-a-bundled-cohort", ["fit", "bmc-ric", "-o", f"{_BMC}/m.npz"],
+        "-o", "inside the data folder of the bundled cohort 'bmc-ric'"),
+    cli("cycles-output-is-a-link-to-a-trial", _with(CYCLES, "-o", "{d}/link.csv"),
+        "-o", "link.csv", "file 'run.bvh'", files=_link_to_trial),
+    cli("cycles-output-is-a-link-to-the-cohort", _with(CYCLES, "--report", "{d}/link.csv"),
+        "--report", "the cohort table", files=_link_to_cohort),
+    cli("generate-output-is-a-hard-link-to-the-model", _with(GEN, "-o", "{d}/same.bvh"),
+        "-o", "the --model file", files=_hard_link_to_model),
+    # issue 25: outputs that are no regular file
+    cli("generate-output-is-a-device", _with(GEN, "-o", "/dev/null"), "-o /dev/null",
+        "a character device, not a regular file"),
+    cli("generate-output-is-a-dangling-link", _with(GEN, "-o", "{d}/dangling.bvh"),
+        "dangling.bvh", "symbolic link to a missing file", files=_dangling_link),
+    cli("generate-output-is-a-pipe", _with(GEN, "-o", "{d}/pipe.bvh"), "pipe.bvh",
+        "a named pipe", files=_fifo),
+    # issue 25: --overwrite replaces only a folder simulate wrote
+    cli("simulate-overwrite-a-foreign-folder", ["simulate", "-o", "{d}/thesis", "--overwrite",
+                                               "--runners", "2"],
+        "thesis", "no truth.json of a simulated lab", "replaces only a folder a simulated lab "
+        "wrote", files=_thesis),
+    cli("simulate-overwrite-a-fake-lab", ["simulate", "-o", "{d}/thesis", "--overwrite",
+                                          "--runners", "2"],
+        "thesis", "truth.json is not a simulated lab's", files=_fake_lab),
 ]
 
 
@@ -886,6 +1025,88 @@ CLI_CASES = BVH_CASES + MOT_CASES + TABLE_CASES + COHORT_CASES + OBS_CASES + MOD
 @pytest.mark.parametrize("case", [_param(c) for c in CLI_CASES])
 def test_bad_input_exits_2_with_a_located_message(case, base, tmp_path, capsys):
     run_case(case, tmp_path, base, capsys)
+
+
+# --------------------------------------------------------------------------- outputs
+
+def _lab_marker(folder: Path) -> None:
+    """What simulate's overwrite check reads as a lab it wrote (no trials)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "truth.json").write_text('{"simulated": true, "trials": []}')
+    (folder / "cohort.csv").write_text(COHORT_HEADER + "\n")
+    (folder / "README.md").write_text("a lab\n")
+
+
+@pytest.mark.parametrize("target, cwd", [(".", "lab"), ("..", "lab/S01"), ("lab", "lab")])
+def test_simulate_never_replaces_the_current_folder(tmp_path, monkeypatch, capsys, target, cwd):
+    """``-o . --overwrite`` once failed with Errno 16 and left a ``..old-*`` folder behind."""
+    _lab_marker(tmp_path / "lab")
+    (tmp_path / "lab" / "S01").mkdir()
+    monkeypatch.chdir(tmp_path / cwd)
+    before = _snapshot(tmp_path)
+    target = str(tmp_path / "lab") if target == "lab" else target
+    assert main(["simulate", "-o", target, "--overwrite", "--runners", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "is the current folder (or holds it), which is never replaced" in err, err
+    assert _snapshot(tmp_path) == before  # no ..old-* or .tmp-* folder either
+
+
+def test_simulate_overwrites_only_its_own_lab(tmp_path, capsys):
+    lab = tmp_path / "lab"
+    assert main(["simulate", "-o", str(lab), "--runners", "2", "--seed", "1"]) == 0
+    first = _snapshot(lab)
+    assert main(["simulate", "-o", str(lab), "--runners", "2", "--overwrite"]) == 0
+    assert _snapshot(lab) != first and (lab / "truth.json").is_file()
+    (lab / "S01" / "notes.txt").write_text("mine")
+    before = _snapshot(tmp_path)
+    capsys.readouterr()
+    assert main(["simulate", "-o", str(lab), "--runners", "2", "--overwrite"]) == 2
+    assert "it holds 'S01/notes.txt', which a simulated lab does not write" in \
+        capsys.readouterr().err
+    assert _snapshot(tmp_path) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["lab"]
+
+
+def test_an_output_keeps_its_mode(base, tmp_path, capsys):
+    (tmp_path / "model.npz").write_bytes(base["model.npz"])
+    private = tmp_path / "private.csv"
+    private.write_text("old")
+    private.chmod(0o600)
+    assert main([a.replace("{d}", str(tmp_path)) for a in _with(GEN, "-o", "{d}/private.csv")]
+                ) == 0
+    assert private.read_text() != "old" and (private.stat().st_mode & 0o777) == 0o600
+
+
+def test_a_symbolic_link_output_is_written_through(base, tmp_path, capsys):
+    (tmp_path / "model.npz").write_bytes(base["model.npz"])
+    (tmp_path / "real").mkdir()
+    (tmp_path / "real" / "run.bvh").write_text("old")
+    (tmp_path / "real" / "run.bvh").chmod(0o640)
+    link = tmp_path / "link.bvh"
+    link.symlink_to(tmp_path / "real" / "run.bvh")
+    assert main([a.replace("{d}", str(tmp_path)) for a in _with(GEN, "-o", str(link))]) == 0
+    assert link.is_symlink() and link.resolve() == tmp_path / "real" / "run.bvh"
+    assert (tmp_path / "real" / "run.bvh").read_text().startswith("HIERARCHY")
+    assert ((tmp_path / "real" / "run.bvh").stat().st_mode & 0o777) == 0o640
+    assert sorted(p.name for p in (tmp_path / "real").iterdir()) == ["run.bvh"]  # no temp file
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dangling-link", "folder"])
+def test_atomic_write_refuses_what_is_not_a_regular_file(tmp_path, kind):
+    from biomotion.core._atomic import atomic_write
+
+    path = tmp_path / "out.csv"
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "folder":
+        path.mkdir()
+    else:
+        path.symlink_to(tmp_path / "missing.csv")
+    with pytest.raises(OSError, match="out.csv: is (a named pipe|a symbolic link to a missing "
+                                      "file|a folder)"):
+        with atomic_write(path) as fh:
+            fh.write("x")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.csv"]
 
 
 # --------------------------------------------------------------------------- uploads
@@ -997,6 +1218,23 @@ UPLOAD_CASES = [
            ("run.exe", "unsupported file type")),
     Upload("cohort-csv-twice", lambda b: _zip({"trials/a.bvh": b"x", "cohort.csv": b"a"}),
            ("cohort.csv", "also holds")),
+    # issue 25: names that read as other names
+    Upload("member-bidi", lambda b: _zip({"trials/a\u202ehvb.bvh": b"x"}),
+           ("U+202E", "bidirectional control character")),
+    Upload("member-isolate", lambda b: _zip({"trials/a.bvh": b"x", "b\u2067.bvh": b"y"}),
+           ("U+2067",)),
+    Upload("member-control", lambda b: _zip({"trials/a\x1b[31m.bvh": b"x"}),
+           ("U+001B", "control character")),
+    Upload("zip-name-bidi", lambda b: _zip({"trials/a.bvh": b["run.bvh"]}),
+           ("U+202E", "unsafe file name"), zip_name="cohort\u202epiz.zip"),
+    Upload("csv-name-bidi", lambda b: _zip({"trials/a.bvh": b["run.bvh"]}),
+           ("U+202E", "unsafe file name"), csv_name="meta\u202evsc.csv"),
+    Upload("no-trial-but-notes", lambda b: _zip({"notes.txt": b"a,b\n1,2\n",
+                                                 "cohort.csv": GOOD_CSV}), ("no trial",),
+           csv=None),
+    Upload("two-cohort-tables", lambda b: _zip({"trials/a.bvh": b"x", "a.csv": GOOD_CSV,
+                                                "b.csv": GOOD_CSV}), ("2 CSV files",),
+           csv=None),
 ]
 
 
@@ -1014,6 +1252,37 @@ def test_bad_upload_is_refused_and_leaves_nothing(case, base, tmp_path):
         assert needle in text, text
     assert not root.exists() or not any(root.iterdir()), list(root.rglob("*"))
     assert str(tmp_path) not in text
+
+
+def _angle_tables(n: int = 4) -> tuple[dict, str]:
+    """Zip members of ``n`` BMC-RIC runners' angle tables and their cohort table."""
+    folder = _BMC
+    meta = pd.read_csv(folder / "metadata.csv").head(n)
+    members = {f"angles/{f}": (folder / "angles" / f).read_bytes() for f in meta["Filename"]}
+    rows = [f"{r.ID},treadmill,angles/{r.Filename},M,{r.Age},{r.Height / 100:.3f},{r.Mass},"
+            f"{r.Speed}" for r in meta.itertuples()]
+    return members, "\n".join([COHORT_HEADER, *rows]) + "\n"
+
+
+@pytest.mark.parametrize("where", ["beside", "inside", "in-a-subfolder"])
+def test_a_zip_of_angle_tables_is_a_cohort(tmp_path, where):
+    """Issue 25: a zip of angle tables only was refused ("holds no trial"); a CSV in a zip
+    subfolder names files relative to its own folder, as the page says."""
+    from biomotion_app import _upload
+
+    members, table = _angle_tables()
+    if where == "in-a-subfolder":
+        members = {f"study/{k}": v for k, v in members.items()}
+        members["study/cohort.csv"] = table.encode()
+    elif where == "inside":
+        members["cohort.csv"] = table.encode()
+    csv_path = _upload.unpack(_zip(members), "bmc.zip", table.encode() if where == "beside"
+                              else None, root=tmp_path / "uploads")
+    assert csv_path.name == "cohort.csv"
+    cohort = bm.read_cohort(csv_path, confine=True)
+    assert isinstance(cohort.load_trial(0), bm.StrideSet)
+    obs, report = bm.extract_observations(cohort)
+    assert obs.n_observations == 4 and list(report.table["status"]) == ["kept"] * 4
 
 
 def _uploaded(base, root: Path, csv_text: str, members: dict | None = None) -> Path:
@@ -1074,9 +1343,10 @@ def test_valid_variants_are_accepted(base, tmp_path, capsys):
     (tmp_path / "run.bvh").write_bytes(base["run.bvh"].replace(b"\n", b"\r\n"))
     (tmp_path / "sub").mkdir()
     rows = [COHORT_HEADER, "", f'"S01", "t1",{tmp_path / "run.bvh"},F,,1.75 ,65,\t3.0', "",
-            'S01,"t\n2",run.bvh,F,,1.75,65,3.0']
+            'S01,"t\n2",run2.bvh,F,,1.75,65,3.0']
     (tmp_path / "sub" / "cohort.csv").write_bytes(("\ufeff" + "\r\n".join(rows)).encode())
     (tmp_path / "run.bvh").rename(tmp_path / "sub" / "run.bvh")
+    (tmp_path / "sub" / "run2.bvh").write_bytes(base["run.bvh"])  # one file, one row
     (tmp_path / "sub" / "cohort.csv").write_text(
         (tmp_path / "sub" / "cohort.csv").read_text(encoding="utf-8-sig").replace(
             str(tmp_path / "run.bvh"), str(tmp_path / "sub" / "run.bvh")), encoding="utf-8-sig")
@@ -1243,6 +1513,7 @@ def test_any_model_metadata_value_is_loaded_or_named(tmp_path, base, key, value)
         assert "m.npz" in str(exc) and "allow_pickle" not in str(exc)
 
 
+@pytest.mark.slow  # 60 observation tables written and read
 @_SETTINGS
 @given(column=st.sampled_from(["height_m", "sex", "Pelvis.z@3", "stride_duration_s", "age"]),
        value=_cells)
@@ -1265,6 +1536,54 @@ def test_escaped_cells_never_start_a_formula(text):
     out = bm.escape_formulas(pd.DataFrame({"a": [text]}))["a"].iloc[0]
     assert not out.lstrip(" ").startswith(bm.FORMULA_PREFIXES) or out.startswith("'")
     assert out in (text, "'" + text)
+
+
+def test_every_text_of_a_table_is_escaped():
+    """Issue 25: categorical columns, a string index, index and column names came out raw."""
+    bad = "=HYPERLINK(\"http://x\")"
+    df = pd.DataFrame({"cat": pd.Categorical([bad, "ok", bad]),
+                       "str": pd.array(["+1", "-x", "@y"], dtype="string"),
+                       "obj": [bad, 3, None], "num": [-1.5, 2.0, 3.0], bad: ["a", "b", "c"]},
+                      index=pd.Index(["@idx", "i2", "-i3"], name="=name"))
+    df.columns.name = "+cols"
+    for index in (False, True):
+        rows = list(csv.reader(io.StringIO(bm.csv_text(df, index=index), newline="")))
+        cells = [c for row in rows for c in row if c not in ("-1.5",)]  # a number stays one
+        assert not [c for c in cells if c.lstrip(" ").startswith(bm.FORMULA_PREFIXES)], rows
+        assert ("'" + bad) in rows[0] and rows[1][int(index)] == "'" + bad
+        assert (["'=name", "'@idx"] == [rows[0][0], rows[1][0]]) == index
+    multi = df.set_index("str", append=True)
+    rows = list(csv.reader(io.StringIO(bm.csv_text(multi, index=True), newline="")))
+    assert rows[1][:2] == ["'@idx", "'+1"] and rows[0][:2] == ["'=name", "str"]
+    assert df["cat"].dtype == "category" and df.index[0] == "@idx"  # the input is not changed
+
+
+@settings(max_examples=100, deadline=None)
+@given(values=st.lists(_cells, min_size=1, max_size=4), index=st.booleans())
+def test_any_categorical_or_index_text_is_escaped(values, index):
+    df = pd.DataFrame({"c": pd.Categorical(values)}, index=pd.Index(values, name=values[0]))
+    rows = list(csv.reader(io.StringIO(bm.csv_text(df, index=index), newline="")))
+    for cell in (c for row in rows for c in row):
+        assert not cell.lstrip(" ").startswith(bm.FORMULA_PREFIXES) or cell.startswith("'")
+
+
+@settings(max_examples=200, deadline=None)
+@given(text=st.text(max_size=12), integer=st.booleans())
+def test_numbers_are_ascii_digits_only(text, integer):
+    """Issue 25: int("4_0") is 40 and int("\u0664") is 4; the command line takes neither."""
+    import argparse
+    import re
+
+    from biomotion.cli._args import bounded
+
+    parse = bounded("cycles" if integer else "fps", integer=integer)
+    pattern = r"[+-]?[0-9]+" if integer else r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?"
+    try:
+        parse(text)
+    except argparse.ArgumentTypeError as exc:
+        assert repr(text) in str(exc) or "outside" in str(exc) or "digits" in str(exc)
+    else:
+        assert re.fullmatch(pattern, text.strip()), text
 
 
 @settings(max_examples=100, deadline=None)

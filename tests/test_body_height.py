@@ -20,7 +20,7 @@ def _lowest_foot(skeleton, values):
 
 def test_floor_height_on_a_planted_stance():
     """Synthetic running with feet on y = 0 in stance: the floor is found at 0, and moved."""
-    from synthetic import running_trial
+    from _cohorts import running_trial
 
     m, _ = running_trial(treadmill=True)
     assert bm.floor_height(m.values, m.skeleton) == pytest.approx(0.0, abs=0.005)
@@ -58,7 +58,7 @@ def test_hamner_feet_on_the_floor_at_mid_stance(hamner_dir):
 @pytest.fixture(scope="module")
 def hamner_generator(hamner_dir):
     obs, _ = bm.load_observations("hamner2013")
-    return bm.BioMotionGenerator(pa_iterations=100, random_state=0).fit(obs), obs
+    return bm.BioMotionGenerator(regression="pls", pa_iterations=100, random_state=0).fit(obs), obs
 
 
 @pytest.mark.parametrize("height_m, speed", [(1.75, 3.5), (1.62, 2.5), (1.88, 4.5)])

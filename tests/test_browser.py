@@ -35,14 +35,14 @@ import pandas as pd
 import pytest
 
 import biomotion as bm
+from biomotion_app import PAGES  # the app in this clone (tests/conftest.py)
+from biomotion_app._shared import preset_label
 
-pytestmark = pytest.mark.browser
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium"
 SHOTS = ROOT / "artifacts" / "screenshots"
-sys.path.insert(0, str(ROOT))
-from biomotion_app import PAGES  # noqa: E402
 
 TITLES = [title for _, title, _ in PAGES]
 #: Pages that draw plotly charts once they have rendered (for the wait).
@@ -232,7 +232,7 @@ def journey_pass(student: Student, tmp_path: Path, n: int) -> None:
             table = pd.read_csv(path)
             # Every model beside every baseline, under leave-one-runner-out.
             assert list(table["model"]) == [
-                "generator, mixed preset", "generator, default preset",
+                "generator, mixed preset", "generator, pls-runner preset",
                 "generator, paper preset", *(bm.VALIDATION_MODELS[b] for b in bm.BASELINES)]
             assert {"SEM / mean cycle", "SEM / least squares, speed",
                     "SEM / least squares, all inputs", "ICC per curve"} <= set(table.columns)
@@ -253,10 +253,10 @@ def journey_pass(student: Student, tmp_path: Path, n: int) -> None:
             path = tmp_path / f"runner_{n}.csv"
             student.download("Download cycle as CSV", path)
             cycle = pd.read_csv(path)
-            band = [c for c in cycle.columns if c.endswith(("_lower", "_upper"))]
+            band = [c for c in cycle.columns if c.endswith(("_pointwise_lower", "_pointwise_upper"))]
             if student.method == "mixed":  # the 90 % band of every variable, both edges
-                assert len(band) == 2 * 72 and "RightLowerLeg.z_upper" in band
-                assert (cycle["RightLowerLeg.z_lower"] < cycle["RightLowerLeg.z"]).all()
+                assert len(band) == 2 * 72 and "RightLowerLeg.z_pointwise_upper" in band
+                assert (cycle["RightLowerLeg.z_pointwise_lower"] < cycle["RightLowerLeg.z"]).all()
                 assert "90 % prediction band from leave-one-runner-out" in state["text"]
             else:
                 assert not band and "gives no prediction band" in state["text"]
@@ -291,11 +291,11 @@ def test_a_student_session(server, tmp_path):
             journey_pass(student, tmp_path, 2)
             # The paper's method, one switch away: every page twice with it too.
             student.visit("Data")
-            student.choose_method("paper (the published method, as published)", "Data")
+            student.choose_method(preset_label("paper"), "Data")
             journey_pass(student, tmp_path, 3)
             journey_pass(student, tmp_path, 4)
             student.visit("Data")
-            student.choose_method("mixed (best on new runners, with a 90 % band)", "Data")
+            student.choose_method(preset_label("mixed"), "Data")
             for cohort in cohorts:
                 student.visit("Data")
                 student.choose_cohort(cohort, "Data")

@@ -9,7 +9,7 @@ from biomotion.steps._cleaning import (
     ROM_LIMITS, align_heading, check_range_of_motion, correct_offsets, estimate_heading,
     find_standing_period, rom_table,
 )
-from synthetic import running_trial
+from _cohorts import running_trial
 
 IX = {v: i for i, v in enumerate(VARIABLES)}
 PLANTED = {"RightUpperLeg.z": 4.5, "LeftFoot.x": -3.25, "T8.y": 2.0, "Pelvis.z": -7.0}

@@ -8,7 +8,7 @@ import pytest
 
 from biomotion import Observations, write_bvh
 from biomotion.cli import main
-from synthetic import running_trial
+from _cohorts import running_trial
 
 
 @pytest.fixture
@@ -120,3 +120,28 @@ def test_cycles_bad_cohort_exit_2_and_nothing_written(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "nowhere.bvh" in err and "Traceback" not in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("args, warned", [
+    (["--speed", "12"], "--speed 12 is not used: this trial is overground (its root travels), "
+                        "so its speed is measured (3.00 m/s)"),
+    (["--speed", "1e-300"], "--speed 1e-300 is not used: this trial is overground"),
+    (["--height", "1.9"], "--height 1.9 is not used: the BVH file has its own skeleton "
+                          "(1.75 m tall)"),
+])
+def test_strides_names_an_option_the_trial_cannot_use(trial_bvh, capsys, args, warned):
+    """Issue 25: strides --speed on an overground trial was ignored without a word."""
+    path, _ = trial_bvh
+    assert main(["strides", str(path), *args]) == 0
+    err = capsys.readouterr().err
+    assert f"biomotion: warning: {warned}" in err, err
+
+
+def test_strides_warns_about_a_speed_no_one_runs_at(tmp_path, capsys):
+    m, _ = running_trial(speeds=3.0, treadmill=True)
+    write_bvh(m, tmp_path / "belt.bvh")
+    assert main(["strides", str(tmp_path / "belt.bvh"), "--speed", "1e-300"]) == 0
+    err = capsys.readouterr().err
+    assert "--speed 1e-300 m/s is slower than any running (below 0.5 m/s)" in err, err
+    assert main(["strides", str(tmp_path / "belt.bvh"), "--speed", "3.0"]) == 0
+    assert "warning" not in capsys.readouterr().err

@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from biomotion import Observations, read_bvh
+from biomotion import BASELINES, Observations, read_bvh
 from biomotion.cli import main
 
-from test_validation import synthetic
+from _cohorts import synthetic
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +70,7 @@ def test_validate_text_and_json(cohort_csv, capsys):
                                    "--pa-iterations", "20"])
     assert code == 0, err
     assert "leave-one-subject-out" in out and "baseline: least squares" in out
-    for preset in ("paper", "default", "matched"):  # every other preset, by default
+    for preset in ("paper", "pls-runner", "matched"):  # every other preset, by default
         assert f"{preset} preset (PCA + PLS + gender)" in out
     assert "generator (mixed preset: mixed model)" in out and "Prediction band" in out
     code, out, err = _run(capsys, ["validate", cohort_csv, "--json", "--pa-iterations", "20",
@@ -78,15 +78,15 @@ def test_validate_text_and_json(cohort_csv, capsys):
     assert code == 0, err
     data = json.loads(out)
     assert data["n_folds"] == 6 and data["protocol"] == "loso"  # the default protocol
-    assert {r["model"] for r in data["stats"]} == {"generator", "mean_cycle",
-                                                   "least_squares_speed", "least_squares"}
+    assert {r["model"] for r in data["stats"]} == {"generator", *BASELINES}
+    assert {r["reference"] for r in data["comparisons"]} == set(BASELINES)
     code, out, err = _run(capsys, ["validate", cohort_csv, "--compare", "fancy"])
     assert code == 2 and "unknown preset" in err
 
 
 @pytest.mark.parametrize("argv,message", [
     (["validate", "--compare", "fancy"], "--compare fancy: unknown preset"),
-    (["validate", "--preset", "paper", "--compare", "default", "--pool-with", "bmc-ric"],
+    (["validate", "--preset", "paper", "--compare", "pls-runner", "--pool-with", "bmc-ric"],
      "--pool-with needs the mixed model"),
     (["fit", "--preset", "paper", "--pool-with", "bmc-ric", "-o", "m.npz"],
      "--pool-with needs the mixed model"),
@@ -161,9 +161,12 @@ def test_validate_hamner_loso(hamner_dir, capsys):
     assert data["n_folds"] == 8 and data["n_subjects"] == 8
     assert all(v == "unobserved" for v in data["excluded"].values())
     sem = {r["model"]: r["mean"] for r in data["stats"] if r["metric"] == "sem_per_curve_deg"}
-    assert set(sem) == {"generator", "paper", "mean_cycle", "least_squares_speed",
-                        "least_squares"}
+    assert set(sem) == {"generator", "paper", *BASELINES}
     assert {r["model"] for r in data["band_coverage"]} == {"generator"}
+    assert {r["kind"] for r in data["band_coverage"]} == {"pointwise", "whole-curve"}
+    # an interval over the 8 runners on every ratio
+    assert all(r["n_runners"] == 8 and r["ci_low"] <= r["ratio"] <= r["ci_high"]
+               for r in data["comparisons"])
     assert all(0 < v < 20 for v in sem.values())
 
 

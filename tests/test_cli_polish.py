@@ -11,8 +11,7 @@ import pytest
 
 import biomotion as bm
 from biomotion.cli import main
-from synthetic import running_trial
-from test_validation import synthetic
+from _cohorts import running_trial, synthetic
 
 COHORT_HEADER = "subject,trial,file,sex,age,height_m,weight_kg,speed_m_s"
 
@@ -129,12 +128,14 @@ def test_cache_shows_and_clears_only_its_entries(tmp_path, capsys, monkeypatch):
     (old / "observations" / "x.csv").write_bytes(b"x" * 2048)
     mine = tmp_path / "cache" / "my-notes"
     mine.mkdir()
+    lookalike = tmp_path / "cache" / "1.0-abcdefabcdef"  # the name of an entry, not its contents
+    (lookalike / "thesis").mkdir(parents=True)
     code, out, _ = _run(capsys, ["cache"])
     assert code == 0 and f"cache: {tmp_path / 'cache'}" in out
     assert "0.0.9-0123456789ab: 0.0 MB (older version: unused)" in out and "1 entry" in out
     code, out, _ = _run(capsys, ["cache", "--clear"])
     assert code == 0 and "removed 1 entry" in out
-    assert not old.exists() and mine.exists()
+    assert not old.exists() and mine.exists() and (lookalike / "thesis").is_dir()
 
 
 def test_validate_lists_every_warning_and_counts_one_fold(capsys):

@@ -66,6 +66,7 @@ def test_hamner_read_in_place(hamner_dir):
     assert len(cohort) == 32 and cohort.root == hamner_dir.resolve()
 
 
+@pytest.mark.slow  # default_lab: a fresh simulated lab
 def test_default_lab_keeps_105_and_rejects_the_right_ones(default_lab):
     obs, report, cohort, truth, _ = default_lab
     assert len(cohort) == 111 and len(obs) == 105 == truth["expected_observations"]
@@ -76,12 +77,18 @@ def test_default_lab_keeps_105_and_rejects_the_right_ones(default_lab):
         assert got == want, (t["file"], t["artefact"], got)
 
 
-def test_committed_bundle_is_current(default_lab):
-    """biomotion/datasets/data/simulated-lab/bundle equals a fresh run (rebuild: scripts/bundle_simulated_lab.py)."""
+def test_committed_bundle_key_is_current():
+    """The bundle answers for this code (its key.txt is the cache key); its content is
+    checked against a fresh run below."""
     from biomotion.datasets._registry import _bundled
 
-    obs, report, cohort, _, (bundled_obs, bundled_report) = default_lab
     assert _bundled("simulated-lab", 50), "bundle key is stale: run scripts/bundle_simulated_lab.py"
+
+
+@pytest.mark.slow  # default_lab: a fresh simulated lab
+def test_committed_bundle_is_current(default_lab):
+    """data/simulated-lab/bundle equals a fresh run (rebuild: scripts/bundle_simulated_lab.py)."""
+    obs, report, cohort, _, (bundled_obs, bundled_report) = default_lab
     np.testing.assert_allclose(bundled_obs.W, obs.W, atol=5e-7)  # written to 6 decimals
     assert list(bundled_report.table.status) == list(report.table.status)
     assert list(bundled_obs.meta.subject) == list(obs.meta.subject)
@@ -92,6 +99,7 @@ def test_committed_bundle_is_current(default_lab):
     assert list(table.file) == [str(f) for f in cohort.meta.file]
 
 
+@pytest.mark.slow  # steps 1-3 on BMC-RIC
 def test_observations_cache_is_reused(tmp_path, monkeypatch):
     monkeypatch.setenv("BIOMOTION_CACHE", str(tmp_path))
     first = biomotion.load_observations("bmc-ric")
@@ -121,6 +129,7 @@ def _female_effect(obs):
     return beta[1], se
 
 
+@pytest.mark.slow  # default_lab: a fresh simulated lab
 def test_planted_sex_effect_recovered(default_lab):
     obs, *_ = default_lab
     estimate, se = _female_effect(obs)
@@ -129,6 +138,7 @@ def test_planted_sex_effect_recovered(default_lab):
     assert estimate > 0
 
 
+@pytest.mark.slow  # default_lab: a fresh simulated lab
 def test_realism_against_hamner(default_lab, hamner_dir):
     obs, *_ = default_lab
     hamner = biomotion.read_hamner(hamner_dir)

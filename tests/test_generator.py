@@ -8,59 +8,11 @@ import pytest
 from numpy.testing import assert_allclose
 from sklearn.cross_decomposition import PLSRegression
 
-from biomotion import (ROM_LIMITS, VARIABLES, BioMotionGenerator, CohortError, Cycle, ExtrapolationWarning,
-                       Motion, NotFittedError, Observations, parallel_analysis)
+from biomotion import (LEG_VARIABLES, VARIABLES, BioMotionGenerator, CohortError,
+                       Cycle, ExtrapolationWarning, Motion, NotFittedError, Observations,
+                       parallel_analysis)
 
-N = 20
-
-
-def synthetic_cohort(n_subjects=12, speeds=(2.5, 3.0, 3.5, 4.0, 4.5), seed=0, sexes="MF", N=N):
-    """Cycles = base + speed, sex, height effects + 3 personal-style modes + noise.
-
-    Six planted modes of variation (orthogonal-ish random patterns), unit noise;
-    stride duration log-linear in speed and height; contact phases (toe-offs, left
-    strike) linear in speed.  The last 9 variables are unobserved (0); every angle
-    lies within the range-of-motion table.
-    """
-    rng = np.random.default_rng(seed)
-    contact_rng = np.random.default_rng([seed, 1])  # own stream: the cycles stay as they were
-    phase = np.arange(N) / N
-    base = 20 * np.sin(2 * np.pi * phase[:, None] + np.arange(72)[None, :])
-    modes = rng.standard_normal((6, N, 72))
-    W, rows = [], []
-    for s in range(n_subjects):
-        sex = sexes[s % len(sexes)]
-        height = rng.normal(1.76 if sex == "M" else 1.64, 0.06)
-        weight = 22.5 * height**2 + rng.normal(0, 4)
-        style = rng.standard_normal(3) * 4
-        age = rng.uniform(20, 50)
-        for v in speeds:
-            cyc = (base + 5 * (v - 3.5) * modes[0] + 6 * (sex == "F") * modes[1]
-                   + 50 * (height - 1.7) * modes[2]
-                   + np.tensordot(style, modes[3:], axes=1) + rng.normal(0, 1, (N, 72)))
-            cyc[:, 63:] = 0.0
-            W.append(cyc)
-            to = 0.37 - 0.02 * (v - 3.5) + contact_rng.normal(0, 0.005)
-            ls = 0.5 + contact_rng.normal(0, 0.005)
-            rows.append(dict(subject=f"S{s:02d}", trial=f"{v:.1f}", sex=sex, age=age,
-                             height_m=height, weight_kg=weight, speed_m_s=v,
-                             stride_duration_s=np.exp(-0.2 - 0.1 * (v - 3.5)
-                                                      + 0.3 * (height - 1.7)
-                                                      + rng.normal(0, 0.005)),
-                             toe_off_phase=to, left_strike_phase=ls, left_toe_off_phase=ls + to))
-    W = np.array(W)
-    # Every angle inside the range-of-motion table, as in a cohort step 3 cleaned: the whole
-    # cohort is scaled by one factor (the planted structure and its PCA are unchanged) and
-    # each limited variable centred in its range.
-    cols = [VARIABLES.index(name) for name in ROM_LIMITS]
-    lo, hi = np.array(list(ROM_LIMITS.values())).T
-    spread = np.maximum(np.abs(W[:, :, cols]).max(axis=(0, 1)), 1e-12)  # unobserved: 0
-    W *= min(1.0, float(np.min(0.45 * (hi - lo) / spread)))
-    W[:, :, cols] += 0.5 * (lo + hi)
-    observed = np.ones(72, bool)
-    observed[63:] = False
-    W[:, :, ~observed] = 0.0
-    return Observations(W, pd.DataFrame(rows), observed)
+from _cohorts import COHORT_SAMPLES as N, synthetic_cohort
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +22,7 @@ def cohort():
 
 @pytest.fixture(scope="module")
 def fitted(cohort):
-    return BioMotionGenerator().fit(cohort)
+    return BioMotionGenerator(regression="pls").fit(cohort)
 
 
 INPUTS = dict(age=[30.0, 41.0], sex=["F", "M"], height_m=[1.66, 1.80], weight_kg=[60.0, 74.0],
@@ -90,7 +42,7 @@ def test_end_to_end_known_structure(cohort, fitted):
     assert direct.n_retained == 6
     assert_allclose(gen.parallel_.observed, direct.observed, rtol=1e-8, atol=1e-15)
     assert_allclose(gen.parallel_.random, direct.random, rtol=1e-12)
-    again = BioMotionGenerator().fit(cohort, pa_reference=gen.parallel_)
+    again = BioMotionGenerator(regression="pls").fit(cohort, pa_reference=gen.parallel_)
     assert again.parallel_.random is gen.parallel_.random
     assert_allclose(again.affine_coef_, gen.affine_coef_, rtol=1e-12, atol=1e-12)
     # Sex was planted on one mode: the paper's trial-level ANOVA finds it on some PC.
@@ -148,21 +100,48 @@ def test_affine_map_equals_stepwise_eq6(cohort, fitted):
 
 def test_inputs_unchanged_and_deterministic(cohort):
     W, meta = cohort.W.copy(), cohort.meta.copy()
-    a = BioMotionGenerator(pa_iterations=200).fit(cohort)
-    b = BioMotionGenerator(pa_iterations=200).fit(cohort)
+    a = BioMotionGenerator(regression="pls", pa_iterations=200).fit(cohort)
+    b = BioMotionGenerator(regression="pls", pa_iterations=200).fit(cohort)
     assert_allclose(cohort.W, W)
     pd.testing.assert_frame_equal(cohort.meta, meta)
     assert_allclose(a.affine_coef_, b.affine_coef_)
 
 
-def test_a_refit_decides_the_training_box_again(cohort):
-    """cycle() skips the range-of-motion check when the whole training box is inside the
-    table; that answer belongs to one fit, so a refit must not reuse it."""
-    gen = BioMotionGenerator(pa_iterations=50).fit(cohort)
-    gen.cycle(30, "F", 1.70, 3.5, weight_kg=60)
-    assert "_box_safe" in gen.__dict__
-    gen.fit(cohort.subset(np.arange(len(cohort) // 2)))
-    assert "_box_safe" not in gen.__dict__
+@pytest.mark.parametrize("regression", ["pls", "mixed"])
+def test_only_fit_writes_fitted_state(cohort, regression):
+    """A fitted generator is shared between the app's sessions: predicting, synthesising,
+    summarising and writing must not change it (its caches are made in fit)."""
+    gen = BioMotionGenerator(regression=regression, pa_iterations=50).fit(cohort)
+    before = dict(gen.__dict__)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # far outside the training range on purpose
+        for speed in (3.5, 11.0):
+            gen.cycle(30, "F", 1.70, speed, weight_kg=60).to_motion(n_cycles=1)
+            gen.predict({"age": 30, "sex": "M", "height_m": 1.8, "weight_kg": 80,
+                         "speed_m_s": speed})
+    gen.summary(), gen.band(), gen.predict_scores(INPUTS), gen.gender_table()
+    assert gen.__dict__.keys() == before.keys()
+    assert all(gen.__dict__[k] is v for k, v in before.items())
+    # a refit decides the range-of-motion fast path (the training box) for its own map
+    half = cohort.subset(np.arange(len(cohort) // 2))
+    gen.fit(half)
+    fresh = BioMotionGenerator(regression=regression, pa_iterations=50).fit(half)
+    assert gen._box_safe == fresh._box_safe
+    assert_allclose(gen.affine_coef_, fresh.affine_coef_)
+
+
+def test_the_estimator_protocol_of_scikit_learn():
+    from sklearn.base import clone
+
+    gen = BioMotionGenerator.from_preset("paper", pa_iterations=30)
+    copy = clone(gen)
+    assert copy is not gen and copy.get_params() == gen.get_params()
+    assert gen.get_params(deep=True) == gen.get_params(deep=False)
+    assert repr(gen) == "BioMotionGenerator(gender_test='trial', pa_iterations=30, regression='pls')"
+    assert repr(BioMotionGenerator()) == "BioMotionGenerator()"
+    assert gen.set_params(alpha=0.01) is gen and gen.alpha == 0.01
+    with pytest.raises(ValueError, match="Invalid parameter 'kaiser'"):
+        gen.set_params(kaiser=3)
 
 
 @pytest.mark.parametrize("kind,pattern,dropped", [
@@ -179,7 +158,7 @@ def test_cohorts_lacking_a_factor_fit_with_a_notice(kind, pattern, dropped):
         obs = synthetic_cohort(n_subjects=8, seed=3)
         obs = Observations(obs.W, obs.meta.assign(age=np.nan), obs.observed)
     with pytest.warns(UserWarning, match=pattern):
-        gen = BioMotionGenerator(pa_iterations=200).fit(obs)
+        gen = BioMotionGenerator(regression="pls", pa_iterations=200).fit(obs)
     assert dropped not in gen.factors_
     assert any(dropped.split("_")[0] in m for m in gen.notices_)
     assert_allclose(gen.affine_coef_[["age", "height_m", "weight_kg", "speed_m_s",
@@ -205,7 +184,7 @@ def test_unknown_sex_drops_the_gender_factor():
     meta = obs.meta.copy()
     meta.loc[meta["subject"] == "S01", "sex"] = np.nan
     with pytest.warns(UserWarning, match="sex is unknown for 5 of 40 observations"):
-        gen = BioMotionGenerator(pa_iterations=100).fit(Observations(obs.W, meta, obs.observed))
+        gen = BioMotionGenerator(regression="pls", pa_iterations=100).fit(Observations(obs.W, meta, obs.observed))
     assert "gender" not in gen.factors_
     assert_allclose(gen.affine_coef_[4], 0.0)
     # the unknown-sex rows can be predicted (validation does), a wrong code still fails
@@ -225,7 +204,7 @@ def test_cohort_without_stride_durations_takes_calibrated_cadence():
     obs = synthetic_cohort(n_subjects=8, seed=7)
     meta = obs.meta.assign(stride_duration_s=np.nan)
     with pytest.warns(UserWarning, match="no stride durations: cadence from the Hamner"):
-        gen = BioMotionGenerator(pa_iterations=100).fit(Observations(obs.W, meta, obs.observed))
+        gen = BioMotionGenerator(regression="pls", pa_iterations=100).fit(Observations(obs.W, meta, obs.observed))
     inputs = {k: v[0] for k, v in INPUTS.items()}
     expected = 1 / load_cycle_model().stride_frequency(np.array([2.5, 4.5]))
     got = [gen.predict_duration({**inputs, "speed_m_s": v})[0] for v in (2.5, 4.5)]
@@ -239,7 +218,7 @@ def test_partly_missing_age_is_imputed_with_notice():
     meta = obs.meta.copy()
     meta.loc[:4, "age"] = np.nan
     with pytest.warns(UserWarning, match="age is unknown for 5 of 40 observations"):
-        gen = BioMotionGenerator(pa_iterations=100).fit(Observations(obs.W, meta, obs.observed))
+        gen = BioMotionGenerator(regression="pls", pa_iterations=100).fit(Observations(obs.W, meta, obs.observed))
     assert "age" in gen.factors_
 
 
@@ -249,7 +228,7 @@ def test_bad_cohort_rows_are_collected():
     meta.loc[2, "sex"] = "X"
     meta.loc[3, "height_m"] = np.nan
     with pytest.raises(CohortError, match=r"2 problem\(s\)") as info:
-        BioMotionGenerator().fit(Observations(obs.W, meta, obs.observed))
+        BioMotionGenerator(regression="pls").fit(Observations(obs.W, meta, obs.observed))
     assert {(p.row, p.column) for p in info.value.problems} == {(2, "sex"), (3, "height_m")}
 
 
@@ -304,15 +283,17 @@ def test_cycle_to_frame_motion_and_files(fitted, tmp_path):
     assert m.n_frames == n_frames and m.frame_time == pytest.approx(0.01)
     assert m.skeleton.height == pytest.approx(1.68, rel=1e-6)
     # Seamless loop: the cycle sampled at phase 0 starts every loop, the
-    # angles of the first frame equal the cycle's first sample.
-    assert_allclose(m.values[0, 3:], c.values[0, 3:], atol=1e-9)
+    # angles of the first frame equal the cycle's first sample (but for the legs, which
+    # hold the feet on the floor: tests/test_foot_lock.py).
+    kept = np.setdiff1d(np.arange(3, 72), [VARIABLES.index(v) for v in LEG_VARIABLES])
+    assert_allclose(m.values[0, kept], c.values[0, kept], atol=1e-9)
     assert not m.observed[70]
     # The periodic spline reproduces the cycle at its own sample phases.
     fps = N / c.stride_duration_s
     one = c.to_motion(n_cycles=1, fps=fps)
     assert one.n_frames == N
-    assert_allclose(one.values[:, 3:], c.values[:, 3:], atol=1e-9)
-    # The root derived from contact advances exactly the asked speed over each stride ...
+    assert_allclose(one.values[:, kept], c.values[:, kept], atol=1e-9)
+    # The root advances exactly the asked speed over each stride ...
     two = c.to_motion(n_cycles=2, fps=fps)
     assert_allclose(two.values[N:, 0] - two.values[:N, 0], 3.5 * N / fps, rtol=1e-12)
     assert_allclose(two.values[N:, 1:3], two.values[:N, 1:3], atol=1e-12)
@@ -321,7 +302,7 @@ def test_cycle_to_frame_motion_and_files(fitted, tmp_path):
     paper = c.to_motion(n_cycles=1, fps=fps, root="model")
     assert_allclose(paper.values[:, 1:3], c.values[:, 1:3], atol=1e-9)
     assert_allclose(paper.values[:, 0], c.values[:, 0] + 3.5 * np.arange(N) / fps, atol=1e-9)
-    assert_allclose(paper.values[:, 3:], one.values[:, 3:])
+    assert_allclose(paper.values[:, 3:], c.values[:, 3:], atol=1e-9)
     with pytest.raises(ValueError, match="root='feet'"):
         c.to_motion(root="feet")
     path = tmp_path / "cycle.csv"
@@ -341,12 +322,12 @@ def test_missing_age_for_a_model_with_age(fitted):
 
 def test_errors_before_fit_and_bad_parameters(cohort):
     with pytest.raises(NotFittedError, match=r"call BioMotionGenerator\.fit"):
-        BioMotionGenerator().cycle(30, "F", 1.68, 3.5, weight_kg=60)
+        BioMotionGenerator(regression="pls").cycle(30, "F", 1.68, 3.5, weight_kg=60)
     with pytest.raises(ValueError, match="n_components='kaiser'"):
-        BioMotionGenerator(n_components="kaiser").fit(cohort)
+        BioMotionGenerator(regression="pls", n_components="kaiser").fit(cohort)
     with pytest.raises(TypeError, match="expected biomotion.Observations"):
-        BioMotionGenerator().fit(cohort.W)
-    fixed = BioMotionGenerator(n_components=3).fit(cohort)
+        BioMotionGenerator(regression="pls").fit(cohort.W)
+    fixed = BioMotionGenerator(regression="pls", n_components=3).fit(cohort)
     assert fixed.n_components_ == 3 and fixed.parallel_ is None
 
 
@@ -359,24 +340,28 @@ def test_paper_preset_is_the_published_method_and_presets_are_listed(cohort):
     assert (paper.pa_null, paper.gender_test, paper.pls_scale, paper.pa_iterations,
             paper.pa_method, paper.pls_cv) == ("identity", "trial", True, 1000, "covariance",
                                                "loo")
-    assert BioMotionGenerator.from_preset("default").get_params() == \
-        BioMotionGenerator().get_params()
+    assert BioMotionGenerator.from_preset("pls-runner").get_params() == \
+        BioMotionGenerator(regression="pls").get_params()
+    # one default everywhere: the constructor's defaults are DEFAULT_PRESET's
+    assert biomotion.DEFAULT_PRESET == "mixed"
+    assert BioMotionGenerator().get_params() == \
+        BioMotionGenerator.from_preset(biomotion.DEFAULT_PRESET).get_params()
     assert BioMotionGenerator.from_preset("paper", alpha=0.01).alpha == 0.01
     table = biomotion.list_presets()
-    assert {"paper", "default", "matched"} <= set(table["name"])
+    assert {"paper", "pls-runner", "matched", "mixed"} <= set(table["name"])
     assert table.set_index("name").loc["paper", "params"]["gender_test"] == "trial"
     with pytest.raises(ValueError, match="preset 'fancy' is unknown"):
         BioMotionGenerator.from_preset("fancy")
     # The paper preset and the default differ only in the gender test here.
     fitted = paper.fit(cohort)
-    default = BioMotionGenerator().fit(cohort)
+    default = BioMotionGenerator(regression="pls").fit(cohort)
     assert fitted.n_components_ == default.n_components_
     assert_allclose(fitted.regression_.B_, default.regression_.B_)
 
 
 @pytest.mark.parametrize("null", ["variances", "permutation"])
 def test_data_dependent_nulls_in_the_generator(cohort, null):
-    gen = BioMotionGenerator(pa_null=null, pa_iterations=60).fit(cohort)
+    gen = BioMotionGenerator(regression="pls", pa_null=null, pa_iterations=60).fit(cohort)
     assert gen.parallel_.null == null
     direct = parallel_analysis(cohort.W, n_iter=60, random_state=0, null=null)
     assert gen.n_components_ == direct.n_retained
@@ -387,7 +372,7 @@ def test_data_dependent_nulls_in_the_generator(cohort, null):
 def test_correlation_count_is_applied_to_a_correlation_pca(cohort):
     """pa_method='correlation': the decomposition is the correlation PCA, and the affine
     map still returns cycles in degrees."""
-    gen = BioMotionGenerator(pa_method="correlation", pa_iterations=40).fit(cohort)
+    gen = BioMotionGenerator(regression="pls", pa_method="correlation", pa_iterations=40).fit(cohort)
     direct = parallel_analysis(cohort.W, n_iter=40, random_state=0, method="correlation")
     assert gen.n_components_ == direct.n_retained
     assert gen.pca_.scale and not np.allclose(gen.pca_.scale_[:, :63], 1.0)
@@ -400,11 +385,11 @@ def test_correlation_count_is_applied_to_a_correlation_pca(cohort):
     assert_allclose(gen.pca_.inverse_transform(gen.pca_.transform(cohort.W)),
                     gen.pca_.reconstruct(cohort.W), atol=1e-9)
     with pytest.raises(ValueError, match="use pa_null='identity'"):
-        BioMotionGenerator(pa_method="correlation", pa_null="variances").fit(cohort)
+        BioMotionGenerator(regression="pls", pa_method="correlation", pa_null="variances").fit(cohort)
 
 
 def test_unscaled_pls_and_the_gender_table(cohort):
-    gen = BioMotionGenerator(pls_scale=False).fit(cohort)
+    gen = BioMotionGenerator(regression="pls", pls_scale=False).fit(cohort)
     assert "(inputs centred, not scaled)" in gen.summary()
     table = gen.gender_table(mixed=True)
     assert list(table.PC) == [f"PC{j + 1}" for j in range(gen.n_components_)]
@@ -420,3 +405,12 @@ def test_cycle_contact_time_is_a_number():
                   inputs={"height_m": 1.75, "speed_m_s": 3.5}, observed=np.ones(72, bool))
     assert isinstance(cycle.contact_time_s, float)
     assert cycle.contact_time_s == pytest.approx(cycle.contact_phases().right_toe_off * 0.7)
+
+
+def test_the_frame_count_is_one_rule(fitted):
+    """The CLI bounds the frames by the count to_motion writes (one rounding, not two)."""
+    cycle = fitted.cycle(age=30, sex="F", height_m=1.68, speed_m_s=3.5, weight_kg=60)
+    for n_cycles, fps in ((1, 10.0), (3, 119.0), (4, 120.0), (7, 333.3)):
+        assert cycle.to_motion(n_cycles, fps, root="model").n_frames == \
+            cycle.n_frames(n_cycles, fps) == max(2, round(n_cycles * cycle.stride_duration_s
+                                                          * fps))

@@ -9,8 +9,8 @@ from numpy.testing import assert_allclose
 
 from biomotion import (VARIABLES, BioMotionGenerator, MixedCycleModel, Observations,
                        load_generator, pool_cohorts, save_generator)
-from biomotion.model._mixed_cycles import inputs_from_meta
-from test_generator import synthetic_cohort
+from biomotion import design_matrix as inputs_from_meta
+from _cohorts import synthetic_cohort
 
 INPUTS = pd.DataFrame({"age": [25.0, 40.0], "sex": ["M", "F"], "height_m": [1.80, 1.62],
                        "weight_kg": [75.0, 58.0], "speed_m_s": [3.0, 4.2]})
@@ -88,12 +88,17 @@ def test_cycle_carries_the_band_and_the_csv_holds_it(mixed, tmp_path):
     table = pd.read_csv(path)
     observed = [v for v, o in zip(VARIABLES, mixed.observed_) if o]
     assert list(table.columns[:73]) == ["phase", *VARIABLES]
-    assert list(table.columns[73:75]) == [f"{observed[0]}_lower", f"{observed[0]}_upper"]
-    assert len(table.columns) == 73 + 2 * len(observed)
+    first = observed[0]
+    assert list(table.columns[73:75]) == [f"{first}_pointwise_lower", f"{first}_pointwise_upper"]
+    assert len(table.columns) == 73 + 4 * len(observed)  # pointwise, then whole-curve
     assert list(table.columns) == cycle.frame_columns()
-    j = VARIABLES.index(observed[0])
-    assert_allclose(table[f"{observed[0]}_upper"], cycle.values[:, j] + cycle.band[:, j],
+    j = VARIABLES.index(first)
+    assert_allclose(table[f"{first}_pointwise_upper"], cycle.values[:, j] + cycle.band[:, j],
                     rtol=1e-9)
+    assert_allclose(table[f"{first}_wholecurve_lower"],
+                    cycle.values[:, j] - cycle.curve_band[:, j], rtol=1e-9)
+    # a whole curve inside its band at 90 % needs a wider band than 90 % of its samples
+    assert (cycle.curve_band[:, mixed.observed_] >= cycle.band[:, mixed.observed_]).all()
     paper = BioMotionGenerator.from_preset("paper", pa_iterations=20)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
@@ -110,7 +115,7 @@ def test_pooled_cohorts_frames_and_summary(cohort):
         warnings.simplefilter("ignore", UserWarning)
         gen = BioMotionGenerator.from_preset("mixed", pa_iterations=30).fit(pooled)
         with pytest.raises(ValueError, match="need regression='mixed'"):
-            BioMotionGenerator(pa_iterations=30).fit(pooled)
+            BioMotionGenerator(regression="pls", pa_iterations=30).fit(pooled)
     assert gen.cohorts_ == ("full", "legs")
     assert gen.pca_.n_observations_ == len(cohort)  # the reference cohort's PCA
     base = gen.predict(INPUTS)

@@ -1,12 +1,11 @@
-"""Motion that obeys the ground: root from contact, contact report, contact timing, limits.
+"""Motion that obeys the ground: locked feet, contact report, contact timing, limits.
 
 The generated motions are checked with the project's kinematics and, written
-as BVH, with pybvh's and bvhio's (``benchmarks/_independent_fk.py``).
+as BVH, with pybvh's and bvhio's (``benchmarks/independent_fk.py``, on the path through
+tests/conftest.py).
 """
 
-import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -15,10 +14,10 @@ from numpy.testing import assert_allclose
 
 import biomotion as bm
 from biomotion import (GRAVITY, ContactPhases, RangeOfMotionWarning, UnusedInputWarning,
-                       contact_report, plant_cycle, plant_feet)
+                       contact_report, joint_corrections)
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from _independent_fk import bvhio_points, pybvh_points  # noqa: E402
+from _cohorts import synthetic_cohort
+from independent_fk import bvhio_points, pybvh_points
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +25,7 @@ def lab_generator():
     obs, _ = bm.load_observations("simulated-lab")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return bm.BioMotionGenerator(pa_iterations=200).fit(obs)
+        return bm.BioMotionGenerator(regression="pls", pa_iterations=200).fit(obs)
 
 
 @pytest.fixture(scope="module")
@@ -51,74 +50,7 @@ def test_contact_phases_validate_and_limit():
     assert ContactPhases.limited(np.nan, 0.5, 0.8).right_toe_off == 0.05
 
 
-# ------------------------------------------------------------------ plant_feet
-
-def _standing(n=30):
-    values = np.zeros((n, 72))
-    values[:, bm.VARIABLES.index("RightUpperLeg.z")] = 5 * np.sin(np.linspace(0, 3, n))
-    return values
-
-
-def test_double_support_stands_on_the_floor_without_sliding():
-    sk = bm.Skeleton.from_height(1.8)
-    values = plant_feet(_standing(), np.arange(30) / 100, np.ones((30, 2), bool), sk)
-    marks = sk.landmarks(values)
-    low = np.minimum(marks["RightHeel"][:, 1], marks["LeftHeel"][:, 1])
-    assert_allclose(low, 0.0, atol=1e-12)
-    assert np.isfinite(values).all()
-
-
-def test_plant_feet_rejects_bad_shapes_and_a_series_starting_in_flight():
-    sk = bm.Skeleton.from_height(1.8)
-    with pytest.raises(ValueError, match="expected \\(n, 72\\), \\(n,\\), \\(n, 2\\)"):
-        plant_feet(np.zeros((5, 72)), np.arange(4), np.ones((5, 2), bool), sk)
-    contact = np.ones((5, 2), bool)
-    contact[0] = False
-    with pytest.raises(ValueError, match="start and end in stance"):
-        plant_feet(np.zeros((5, 72)), np.arange(5), contact, sk)
-
-
-def test_plant_cycle_stance_pinned_flight_ballistic_and_exact_speed(runner):
-    sk = bm.Skeleton.from_height(1.68)
-    T = runner.stride_duration_s
-    phases = runner.contact_phases()
-    grid, values = plant_cycle(runner.values, phases, T, 3.5, sk, n_grid=800)
-    assert_allclose(values[-1, 0] - values[0, 0], 3.5 * T, rtol=1e-12)
-    assert_allclose(values[-1, 1:3], values[0, 1:3], atol=1e-12)
-    t = grid * T
-    rot, pos = sk.global_transforms(values)
-    com = sk.centre_of_mass(transforms=(rot, pos))
-    from biomotion.core._ground import foot_points
-    pts = foot_points(sk, (rot, pos))
-    stacks = [np.stack([pts[side + p] for p in ("Heel", "Ball", "ToeTip")], axis=1)
-              for side in ("Right", "Left")]
-    low = np.stack([s[:, :, 1].min(axis=1) for s in stacks], axis=1)
-    assert low.min() > -0.002  # never through the floor (the guard's tolerance)
-    on = np.abs(low) < 1e-7  # the derived contact: a foot's lowest point on the floor
-    # it is the predicted one, ended where the rigid foot starts to lift (lift-off)
-    planned = phases.contact(grid)
-    assert not (on & ~planned).any()
-    assert np.mean(on != planned) < 0.08
-    # flight: the centre of mass on a parabola of -g, horizontally at a constant velocity
-    flight = ~on.any(axis=1)
-    h = np.diff(t)
-    inner = flight[1:-1] & flight[:-2] & flight[2:]
-    acc = 2 * ((com[2:, 1] - com[1:-1, 1]) / h[1:] - (com[1:-1, 1] - com[:-2, 1]) / h[:-1]) \
-        / (h[1:] + h[:-1])
-    assert inner.sum() > 50
-    assert_allclose(acc[inner], -GRAVITY, rtol=1e-3)
-    vx = np.diff(com[:, 0]) / h
-    steps = flight[:-1] & flight[1:]
-    d = np.diff(np.concatenate([[0], steps.astype(int), [0]]))
-    for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
-        assert np.ptp(vx[a:b]) < 1e-6  # one constant velocity per flight
-    # stance: the point the foot rolls on does not move horizontally
-    for f in range(2):
-        steps = np.flatnonzero(on[:-1, f] & on[1:, f] & ~on[1:, 1 - f])
-        k = np.argmin(stacks[f][steps + 1, :, 1], axis=1)
-        d = stacks[f][steps + 1, k][:, [0, 2]] - stacks[f][steps, k][:, [0, 2]]
-        assert np.abs(d).max() < 1e-6
-
+# ------------------------------------------------------------------ the written motion
 
 def test_generated_motion_obeys_the_ground_by_our_and_independent_kinematics(runner, tmp_path):
     motion = runner.to_motion(n_cycles=4, fps=120.0)
@@ -130,17 +62,24 @@ def test_generated_motion_obeys_the_ground_by_our_and_independent_kinematics(run
     theirs = contact_report(points, frame_time=dt)
     assert_allclose(theirs.drop(columns=["side", "kind"]).to_numpy(float),
                     ours.drop(columns=["side", "kind"]).to_numpy(float), atol=1e-5,
-                    equal_nan=True)
+                    rtol=1e-5, equal_nan=True)
     assert len(ours) >= 7 and set(ours.side) == {"right", "left"}
     assert (ours.slide_fraction < 0.03).all()
     assert (ours.floor_mid_m.abs() < 0.01).all() and (ours.lowest_m > -0.01).all()
     flights = ours.flight_com_acc_g.dropna()
     assert len(flights) >= 6 and (abs(flights - 1.0) < 0.15).all()
-    # contact time: the predicted one, or up to 10 % shorter where the rigid foot lifts first
-    planned = runner.contact_phases().right_toe_off * motion.n_frames / 4 / 120.0
-    right = ours[ours.side == "right"].contact_time_s
-    assert ((right <= planned + 1.5 / 120.0) & (right >= 0.9 * planned - 1 / 120.0)).all(), \
-        (right, planned)
+    # the contact the cycle reports: each stance's first and last contact frame within a
+    # frame of its touchdown and toe-off (a count of frames, contact_time_s, can differ from
+    # the duration by a frame at each end: the events fall between frames)
+    held = runner.contact_phases()
+    played = motion.n_frames / 4 / 120.0
+    for side, start, end in (("right", 0.0, held.right_toe_off),
+                             ("left", held.left_strike, held.left_toe_off)):
+        rows = ours[ours.side == side]
+        k = np.round(rows.touchdown_s / played - start)
+        for first, event in ((rows.touchdown_s, start), (rows.toe_off_s, end)):
+            assert (np.abs(first - (k + event) * played) <= 1.0 / 120.0 + 1e-9).all(), (side, rows)
+        assert (np.abs(rows.contact_time_s - (end - start) * played) <= 2.0 / 120.0).all()
     other = bvhio_points(path, 1.68)
     if other is not None:  # bvhio installed (requirements-test.txt)
         third = contact_report(other[0], frame_time=other[1])
@@ -148,11 +87,33 @@ def test_generated_motion_obeys_the_ground_by_our_and_independent_kinematics(run
         assert_allclose(third.floor_mid_m, ours.floor_mid_m, atol=1e-5)
 
 
-def test_root_model_keeps_the_paper_output_and_contact_differs(runner):
-    planted = runner.to_motion(n_cycles=1, fps=60.0)
+def test_root_model_keeps_the_paper_output_and_contact_moves_only_legs_and_root(runner):
+    locked = runner.to_motion(n_cycles=1, fps=60.0)
     paper = runner.to_motion(n_cycles=1, fps=60.0, root="model")
-    assert_allclose(planted.values[:, 3:], paper.values[:, 3:])
-    assert np.abs(planted.values[:, 1] - paper.values[:, 1]).max() > 0.005
+    legs = [bm.VARIABLES.index(v) for v in bm.LEG_VARIABLES]
+    others = np.setdiff1d(np.arange(3, 72), legs)
+    assert_allclose(locked.values[:, others], paper.values[:, others])
+    assert np.abs(locked.values[:, legs] - paper.values[:, legs]).max() > 0.5
+    # the pelvis path is the model's, made ballistic: centimetres, not decimetres, apart
+    assert np.abs(locked.values[:, 1:3] - paper.values[:, 1:3]).max() < 0.04
+    # what the report says the locking cost
+    locked, paper = (runner.to_motion(n_cycles=2, fps=60.0, root=r) for r in ("contact", "model"))
+    report = contact_report(locked, model=paper)
+    assert set(report.side) == {"right", "left"}
+    assert (report[["hip_change_deg", "knee_change_deg", "ankle_change_deg"]] > 0).all().all()
+    table = joint_corrections(locked, paper)
+    assert list(table.variable) == list(bm.LEG_VARIABLES)
+    d = locked.values[:, legs] - paper.values[:, legs]
+    assert_allclose(table.max_deg, np.abs(d).max(axis=0))
+    assert_allclose(table.rms_deg, np.sqrt((d ** 2).mean(axis=0)))
+    knee = report[report.side == "right"].knee_change_deg.max()
+    j = bm.VARIABLES.index("RightLowerLeg.z")
+    assert knee <= np.abs(locked.values[:, j] - paper.values[:, j]).max() + 1e-12
+    with pytest.raises(ValueError, match="expected the same \\(n_frames, 72\\) frames"):
+        joint_corrections(locked, paper.values[:-1])
+    with pytest.raises(ValueError, match="pass angles="):
+        contact_report(bm.evaluation._physics._points_of(locked, None, None)[0],
+                       frame_time=locked.frame_time, model=paper)
 
 
 # ------------------------------------------------------------------ contact report
@@ -179,6 +140,33 @@ def test_contact_report_on_a_hand_made_hop():
     assert_allclose(rep.slide_fraction, 0.0, atol=1e-12)
     assert_allclose(rep.stride_s.dropna(), 0.8)
     assert_allclose(rep.flight_fraction.dropna(), 0.25, atol=1e-12)
+
+
+def test_body_report_on_a_hand_made_runner():
+    """A pelvis that surges, sways and bobs by known amounts over 0.7 s strides."""
+    dt, T, n = 0.005, 0.7, 600
+    t = np.arange(n) * dt
+    w = 2 * np.pi * t / T
+    pelvis = np.column_stack([3.0 * t + 0.01 * np.sin(w), 0.9 + 0.04 * np.cos(2 * w),
+                              0.015 * np.sin(w)])
+    pts = {"Pelvis": pelvis, "COM": pelvis}
+    for side, z in (("Right", 0.07), ("Left", -0.06)):
+        for p in ("Heel", "Ball", "ToeTip"):
+            pts[side + p] = np.column_stack([3.0 * t, np.zeros(n), np.full(n, z)])
+    right = [(k * T, k * T + 0.25) for k in range(5)]
+    left = [(k * T + 0.35, k * T + 0.6) for k in range(5)]
+    rep = bm.body_report(pts, frame_time=dt, stances={"right": right, "left": left},
+                         cutoff_hz=50.0)
+    assert list(rep.columns) == list(bm.BODY_REPORT_COLUMNS) and len(rep) == 4
+    assert_allclose(rep.speed_m_s, 3.0, rtol=1e-9)
+    assert_allclose(rep.sway_m, 0.03, rtol=1e-3)  # 2 x 1.5 cm across the travel
+    assert_allclose(rep.vertical_range_m, 0.08, rtol=1e-3)
+    surge = 2 * np.pi * 0.01 / T / 3.0  # the forward speed's amplitude over its mean
+    assert_allclose(rep.speed_min_ratio, 1 - surge, atol=2e-3)
+    assert_allclose(rep.speed_max_ratio, 1 + surge, atol=2e-3)
+    assert_allclose(rep.step_width_m, 0.13, atol=1e-12)
+    with pytest.raises(ValueError, match="points lack \\['Pelvis'\\]"):
+        bm.body_report({k: v for k, v in pts.items() if k != "Pelvis"}, frame_time=dt)
 
 
 def test_contact_report_bad_input():
@@ -230,13 +218,18 @@ def test_inputs_inside_the_range_are_untouched(lab_generator):
 
 
 def test_limit_range_of_motion_on_a_batch(lab_generator):
-    batch = lab_generator.predict({"age": [30, 30], "sex": ["M", "M"], "height_m": [1.8, 1.8],
-                                   "weight_kg": [70, 70], "speed_m_s": [3.5, 11.0]})
+    inputs = {"age": [30, 30], "sex": ["M", "M"], "height_m": [1.8, 1.8],
+              "weight_kg": [70, 70], "speed_m_s": [3.5, 11.0]}
+    batch = lab_generator.predict(inputs, range_of_motion=False)
     limited, scale = lab_generator.limit_range_of_motion(batch)
     assert scale[0] == 1.0 and scale[1] < 1.0
     assert_allclose(limited[0], batch[0])
     mean = lab_generator.pca_.mean_
     assert_allclose(limited[1], mean + scale[1] * (batch[1] - mean))
+    # predict applies the same policy by default, as cycle() does
+    assert_allclose(lab_generator.predict(inputs), limited)
+    one = lab_generator.cycle(30, "M", 1.8, 11.0, weight_kg=70)
+    assert_allclose(one.values, limited[1], atol=1e-12) and one.rom_scale == scale[1]
 
 
 # ------------------------------------------------------------------ unused inputs
@@ -249,8 +242,8 @@ def test_unused_inputs_warn(lab_generator):
     no_age = bm.Observations(obs.W, obs.meta.assign(age=np.nan), obs.observed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        men_model = bm.BioMotionGenerator(pa_iterations=100).fit(only_men)
-        ageless = bm.BioMotionGenerator(pa_iterations=100).fit(no_age)
+        men_model = bm.BioMotionGenerator(regression="pls", pa_iterations=100).fit(only_men)
+        ageless = bm.BioMotionGenerator(regression="pls", pa_iterations=100).fit(no_age)
     with pytest.warns(UnusedInputWarning, match="sex='F' is not used by this model .*only one sex"):
         men_model.cycle(age=30, sex="F", height_m=1.7, speed_m_s=3.5, weight_kg=65)
     with pytest.warns(UnusedInputWarning, match="age=30 is not used by this model .*unknown"):
@@ -266,13 +259,10 @@ def test_unused_inputs_warn(lab_generator):
 # ------------------------------------------------------------------ contact timing
 
 def test_contact_timing_is_fitted_from_observed_phases():
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from test_generator import synthetic_cohort
-
     obs = synthetic_cohort(n_subjects=10, seed=11)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        gen = bm.BioMotionGenerator(pa_iterations=100).fit(obs)
+        gen = bm.BioMotionGenerator(regression="pls", pa_iterations=100).fit(obs)
     assert gen.contact_.source_ == "observations"
     assert not any("contact" in m for m in gen.notices_)
     meta = obs.meta
@@ -287,13 +277,10 @@ def test_contact_timing_is_fitted_from_observed_phases():
 
 
 def test_cohort_without_contact_phases_falls_back_on_force_plates_with_a_notice(tmp_path):
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from test_generator import synthetic_cohort
-
     obs = synthetic_cohort(n_subjects=6, seed=12)
     meta = obs.meta.drop(columns=["toe_off_phase", "left_strike_phase", "left_toe_off_phase"])
     with pytest.warns(UserWarning, match="no contact phases .*Hamner & Delp \\(2013\\) force"):
-        gen = bm.BioMotionGenerator(pa_iterations=100).fit(bm.Observations(obs.W, meta,
+        gen = bm.BioMotionGenerator(regression="pls", pa_iterations=100).fit(bm.Observations(obs.W, meta,
                                                                            obs.observed))
     c = gen.cycle(age=30, sex="F", height_m=1.66, speed_m_s=3.5, weight_kg=60)
     # the force-plate means of the calibration (8 runners): a duty factor of 0.38 at 3.5 m/s
@@ -327,7 +314,13 @@ def test_simulated_lab_trials_stand_on_the_floor():
         if t["expected"] != "kept" or row["speed_m_s"] < 2.5:
             continue
         motion = bm.read_bvh(cohort.path(i))
-        rep = contact_report(motion, height_m=float(row["height_m"]))
+        # the body: the recording without its planted segment offsets
+        body = motion.values.copy()
+        for seg, off in t["offsets_deg"].items():
+            j = 3 + 3 * bm.SEGMENTS.index(seg)
+            body[:, j:j + 3] -= off
+        rep = contact_report(bm.Motion(body, motion.frame_time),
+                             height_m=float(row["height_m"]))
         rep = rep[rep.kind == "stance"]
         lo, hi = t["steady_zone_s"]
         steady = rep[(rep.touchdown_s >= lo) & (rep.toe_off_s <= hi)]

@@ -7,7 +7,7 @@ from numpy.testing import assert_allclose
 
 from biomotion import (VARIABLES, MixedCycleModel, MixedEffectsRegression, Observations,
                        PooledCohorts, pool_cohorts)
-from biomotion.model._mixed_cycles import inputs_from_meta
+from biomotion import design_matrix as inputs_from_meta
 
 N = 20
 LEG = np.array([v.startswith("RightUpperLeg") or v.startswith("RightLowerLeg") for v in VARIABLES])
@@ -60,6 +60,7 @@ def test_unobserved_variables_hold_the_rest_pose(rng):
     assert (pred[..., ~LEG] == 0).all() and np.abs(pred[..., LEG]).max() > 1
 
 
+@pytest.mark.slow
 def test_pooling_recovers_a_cohort_level_and_honours_masks(rng):
     full = np.ones(len(VARIABLES), bool)
     a = _cohort(rng, 8, (2.0, 3.0, 4.0, 5.0), full, prefix="A")

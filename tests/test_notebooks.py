@@ -8,7 +8,13 @@ notebook; solutions sit between ``### BEGIN SOLUTION`` and ``### END SOLUTION`` 
 * check every lesson's framing (goals, duration, needs; take-aways, discussion
   questions, references), that every exercise has code and a written answer, and that
   the committed files carry no outputs;
-* check that a student version holds no line of any solution;
+* check the grading path: nbgrader's cell metadata on every graded cell (its own
+  validator, and the roles: solution cells, written answers and autograder tests with
+  points, locked prompts), nbgrader's ``generate_assignment`` making the same student
+  version as the script, and ``autograde`` giving the solutions full marks and an
+  unanswered notebook none;
+* check that a student version holds no line of any solution or hidden test, and that
+  the hidden tests fail on it (so they can fail) while they pass in the instructor run;
 * execute every instructor notebook (with the real Hamner data when ../shared has it)
   and every student version (without it, as on a fresh clone), each on a fresh
   ``python3`` kernel, with the kernel's working folder in a temporary directory;
@@ -26,10 +32,13 @@ charged to the first notebook.
 
 from __future__ import annotations
 
+import copy
 import importlib.util
 import json
+import os
 import re
 import shutil
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -39,25 +48,27 @@ import nbclient.exceptions
 import nbformat
 import pytest
 
+pytestmark = pytest.mark.slow  # each lesson runs in a kernel
+
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK_DIR = ROOT / "notebooks"
 LESSONS = sorted(NOTEBOOK_DIR.glob("[0-9][0-9]_*.ipynb"))
-#: Wall-clock limit per notebook (s).  The lessons take 6-30 s on the 2-core development
-#: machine; the limit leaves room for a busy machine.
+#: Wall-clock limit per notebook (s).  The lessons take 5-50 s on the 2-core development
+#: machine (lesson 5 the longest); the limit leaves room for a busy machine.
 NOTEBOOK_LIMIT_S = 180
 CLAIM_PREFIX = "*From the output:*"
 
 
-def _script():
-    spec = importlib.util.spec_from_file_location("student_notebooks",
-                                                  ROOT / "scripts" / "student_notebooks.py")
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules.setdefault(spec.name, module)
     spec.loader.exec_module(module)
     return sys.modules[spec.name]
 
 
-student = _script()
+student = _script("student_notebooks")
+course_script = _script("nbgrader_course")
 
 
 def _ids(paths):
@@ -102,10 +113,53 @@ def lesson_problems(nb: nbformat.NotebookNode, name: str) -> list[str]:
         if nxt is None or nxt.cell_type != "markdown" or not _regions(nxt.source):
             problems.append(f"the solution in cell {i + 1} has no written answer (a markdown "
                             "cell with a solution region) after it")
+    problems += grading_problems(nb)
     try:
         student.student_version(nb, name)
     except student.SolutionMarkerError as exc:
         problems.append(str(exc))
+    return problems
+
+
+def _hidden_tests(source: str) -> list[str]:
+    return re.findall(rf"^[ \t]*{student.BEGIN_TESTS}[ \t]*\n(.*?)^[ \t]*{student.END_TESTS}[ \t]*$",
+                      source, re.M | re.S)
+
+
+def grading_problems(nb: nbformat.NotebookNode) -> list[str]:
+    """What keeps nbgrader from grading the lesson as written (empty when nothing does).
+
+    nbgrader's own validator (``MetadataValidator``: schema, grade ids, points), then the
+    roles of every exercise: its prompt locked (read-only), its code an autograded
+    answer (solution cell), its written answer graded by hand (solution and grade, with
+    points), and after them an autograder test cell (grade, locked, points) whose tests
+    are hidden from students.
+    """
+    from nbgrader.nbgraderformat import MetadataValidator, ValidationError
+
+    problems = []
+    try:
+        MetadataValidator().validate_nb(copy.deepcopy(nb))
+    except ValidationError as exc:
+        problems.append(f"nbgrader's validator: {exc}")
+    cells = nb.cells
+    role = [student.nbgrader_role(c) for c in cells]
+    points = [c.metadata.get("nbgrader", {}).get("points") for c in cells]
+    for i, c in enumerate(cells):
+        if _regions(c.source) and not role[i]["solution"]:
+            problems.append(f"cell {i + 1} holds a solution but is not an nbgrader solution cell")
+        if _hidden_tests(c.source) and not (role[i]["grade"] and role[i]["locked"] and points[i]):
+            problems.append(f"cell {i + 1} holds hidden tests but is not a locked grade cell with points")
+    for i in (i for i, c in enumerate(cells) if c.cell_type == "code" and _regions(c.source)):
+        if i == 0 or cells[i - 1].cell_type != "markdown" or not role[i - 1]["locked"]:
+            problems.append(f"the exercise prompt before cell {i + 1} is not locked (read-only)")
+        answer = i + 1 < len(cells) and role[i + 1]
+        if not (answer and answer["grade"] and answer["solution"] and points[i + 1]):
+            problems.append(f"the written answer after cell {i + 1} is not a graded answer with points")
+        tests = i + 2 < len(cells) and cells[i + 2]
+        if not (tests and role[i + 2]["grade"] and not role[i + 2]["solution"]
+                and _hidden_tests(tests.source)):
+            problems.append(f"no autograder test cell (hidden tests) after the answer to cell {i + 1}")
     return problems
 
 
@@ -126,11 +180,16 @@ def test_student_version_holds_no_solution(path):
     handout, regions = student.student_version(nb, path.name)
     text = "\n".join(c.source for c in handout.cells)
     assert student.BEGIN not in text and student.END not in text
+    assert student.BEGIN_TESTS not in text and student.END_TESTS not in text
     assert regions == sum(len(_regions(c.source)) for c in nb.cells) >= 4
-    solution_lines = {line.strip() for c in nb.cells for r in _regions(c.source)
+    solution_lines = {line.strip() for c in nb.cells for r in _regions(c.source) + _hidden_tests(c.source)
                       for line in r.splitlines() if len(line.strip()) > 25}
     student_lines = {line.strip() for line in text.splitlines()}
-    leaked = sorted(solution_lines & student_lines)
+    # a line the lesson also has outside every region (boilerplate) is no leak
+    region = rf"^[ \t]*({student.BEGIN}|{student.BEGIN_TESTS})[ \t]*\n.*?^[ \t]*({student.END}|{student.END_TESTS})[ \t]*$"
+    outside = {line.strip() for c in nb.cells
+               for line in re.sub(region, "", c.source, flags=re.M | re.S).splitlines()}
+    leaked = sorted((solution_lines & student_lines) - outside)
     assert not leaked, f"{path.name}: solution lines in the student version: {leaked[:3]}"
     assert text.count(student.CODE_STUB) >= 2 and text.count(student.TEXT_STUB) >= 2
     assert [c.id for c in handout.cells] == [c.id for c in nb.cells]
@@ -148,16 +207,48 @@ def test_unbalanced_markers_are_reported_by_cell_and_line(source, message):
         student.student_version(nb, "lesson.ipynb")
 
 
+def _graded(cell, grade_id, **flags):
+    """``cell`` with nbgrader metadata (flags: solution, grade, locked; points with grade)."""
+    cell.metadata["nbgrader"] = {"grade": False, "solution": False, "locked": False,
+                                 "schema_version": 3, "grade_id": grade_id, **flags}
+    return cell
+
+
 def test_stub_keeps_starter_code_and_indentation():
     nb = nbformat.v4.new_notebook(cells=[
-        nbformat.v4.new_code_cell("x = 1\nfor i in range(3):\n    ### BEGIN SOLUTION\n    x += i\n"
-                                  "    ### END SOLUTION\nprint(x)", id="c"),
-        nbformat.v4.new_markdown_cell("**Your answer.**\n\n### BEGIN SOLUTION\nSix.\n### END SOLUTION",
-                                      id="m")])
+        _graded(nbformat.v4.new_code_cell("x = 1\nfor i in range(3):\n    ### BEGIN SOLUTION\n    x += i\n"
+                                          "    ### END SOLUTION\nprint(x)", id="c"), "c", solution=True),
+        _graded(nbformat.v4.new_markdown_cell("**Your answer.**\n\n### BEGIN SOLUTION\nSix.\n### END SOLUTION",
+                                              id="m"), "m", solution=True, grade=True, points=1),
+        _graded(nbformat.v4.new_code_cell("# tests\nassert x\n### BEGIN HIDDEN TESTS\nassert x == 3\n"
+                                          "### END HIDDEN TESTS", id="t"), "t", grade=True, locked=True,
+                points=1),
+        _graded(nbformat.v4.new_code_cell("y = 2", id="w"), "w", solution=True)])
     handout, regions = student.student_version(nb)
     assert regions == 2
     assert handout.cells[0].source == "x = 1\nfor i in range(3):\n    # YOUR CODE HERE\nprint(x)"
     assert handout.cells[1].source == "**Your answer.**\n\nYOUR ANSWER HERE"
+    assert handout.cells[2].source == "# tests\nassert x"          # the visible test stays
+    assert handout.cells[3].source == "# YOUR CODE HERE"              # a solution cell, whole
+    # nbgrader's LockCells: tests cannot be edited or deleted, answers cannot be deleted
+    assert handout.cells[2].metadata["editable"] is False is handout.cells[2].metadata["deletable"]
+    assert handout.cells[0].metadata["deletable"] is False and "editable" not in handout.cells[0].metadata
+
+
+@pytest.mark.parametrize("cell, message", [
+    (nbformat.v4.new_code_cell("### BEGIN SOLUTION\nx = 1\n### END SOLUTION", id="x"),
+     r"cell 1 \(id x\): a solution region in a cell that is not an nbgrader solution cell"),
+    (nbformat.v4.new_code_cell("### BEGIN HIDDEN TESTS\nassert x\n### END HIDDEN TESTS", id="x"),
+     r"cell 1 \(id x\): hidden tests in a cell that is not an nbgrader grade cell"),
+    (nbformat.v4.new_markdown_cell("Put the answer after BEGIN SOLUTION.", id="x"),
+     r"line 1: 'Put the answer after BEGIN SOLUTION.' holds a marker's words"),
+])
+def test_markers_must_agree_with_the_nbgrader_metadata(cell, message):
+    """As nbgrader's generate_assignment: a solution only in a solution cell, hidden tests
+    only in a grade cell, and no line it would read as a marker."""
+    nb = nbformat.v4.new_notebook(cells=[cell])
+    with pytest.raises(student.SolutionMarkerError, match=message):
+        student.student_version(nb, "lesson.ipynb")
 
 
 def test_student_command(tmp_path, capsys):
@@ -230,6 +321,12 @@ CHECKS = {
         "shared": '''
 import re
 a = bm.analyse_strides(cohort.load_trial(0), height_m=cohort.meta.loc[0, "height_m"])
+# The recordings: the truth file's planned trials plus the repeats of unusable ones.
+n_repeats = int(cohort.meta["trial"].str.endswith("r").sum())
+assert (len(cohort), len(cohort) - n_repeats) == (truth["n_recordings"], truth["n_planned"])
+assert (f"{len(cohort)} recordings of {cohort.meta['subject'].nunique()} runners: "
+        f"{truth['n_planned']} planned trials") in CLAIMS, CLAIMS
+assert f"and {n_repeats} repeats" in CLAIMS, CLAIMS
 t1 = next(t for t in truth["trials"] if (t["subject"], t["trial"]) == ("S01", "T1"))
 assert f"found {len(a.strikes.right_s)} right foot strikes" in CLAIMS, CLAIMS
 assert f"The truth lists {len(t1['right_foot_strikes_s'])} strikes" in CLAIMS, CLAIMS
@@ -270,6 +367,9 @@ kept = t[t["status"] == "kept"].assign(dropped=lambda d: d["n_strides"] - d["n_s
 top = kept.sort_values("dropped", ascending=False).iloc[0]
 assert f"{top.subject} ({top.dropped} of {top.n_strides} strides" in CLAIMS, CLAIMS
 assert f"Kept with strides dropped: {int((kept['dropped'] > 0).sum())} runners" in CLAIMS, CLAIMS
+# The lesson's own count of bad strides is, runner by runner, what the pipeline dropped.
+dropped = kept.set_index("subject")["dropped"]
+assert by_runner.loc[by_runner["bad"] < by_runner["of"], "bad"].to_dict() == dropped[dropped > 0].to_dict()
 ''',
         "solution": '''
 strict = bm.rom_table(margin_deg=0).set_index("variable")
@@ -290,6 +390,10 @@ assert f"{len(obs)} observations give {len(obs) - 1} components" in CLAIMS
 knee = obs.W[:, :, bm.VARIABLES.index("RightLowerLeg.z")]
 ph = 100 * knee.argmin(axis=1) / obs.n_samples
 assert f"falls between {ph.min():.0f} % and {ph.max():.0f} %" in CLAIMS, CLAIMS
+# w0's peak is lower than the typical peak, not than every one (the fixed text says so).
+w0_peak = -obs.W[:, :, bm.VARIABLES.index("RightLowerLeg.z")].mean(axis=0).min()
+assert f"{int((-knee.min(axis=1) < w0_peak).sum())} of the {len(obs)} observations peak lower still" in CLAIMS
+assert -knee.min(axis=1).mean() > w0_peak
 counts = {bm.parallel_analysis(obs, n_iter=1000, quantile=0.95, random_state=s).n_retained for s in range(3)}
 m = re.search(r"every cell of the table retains (\\d+) components", CLAIMS)
 if m:
@@ -306,6 +410,11 @@ with threadpool_limits(limits=1):
 k = {null: r.n_retained for null, r in by_null.items()}
 assert (f"keeps {k['identity']} components with the paper's null, {k['variances']} with the observed "
         f"variances and {k['permutation']} with permuted columns") in CLAIMS, CLAIMS
+# The generators' null: every preset but `matched` keeps the identity null.
+assert {name for name in bm.PRESETS if bm.preset_params(name).get("pa_null", "identity") == "identity"} \
+    == set(bm.PRESETS) - {"matched"}
+assert "the identity null in `mixed`, `paper`, `pls-runner`; the variances null in `matched`" in CLAIMS, CLAIMS
+assert f"the identity null keeps {k['identity']} components and the variances null {k['variances']}" in CLAIMS
 k0 = k["identity"]
 q_lo, q_hi = (bm.parallel_analysis(obs, n_iter=1000, quantile=q).random[k0 - 1] for q in (0.5, 0.99))
 null_shift = by_null["variances"].random[k0 - 1] / by_null["identity"].random[k0 - 1] - 1
@@ -358,6 +467,38 @@ back = back_report[back_report["kind"] == "stance"]
 said = float(re.search(r"slides at most ([0-9.]+) % of the running speed", CLAIMS).group(1))
 np.testing.assert_allclose(said, 100 * back["slide_fraction"].abs().max(), atol=0.02)
 assert (back["floor_mid_m"].abs() < 0.01).all() and np.allclose(back["flight_com_acc_g"], 1, atol=0.15)
+# The flight the file gains is the time its stances lose.
+assert abs(phases.flight_fraction + lost_s / stances["stride_s"].median() - flight.median()) < 0.005
+# The power of a t-test on the runner means, by the noncentral t (not statsmodels).
+n_f, n_m = int((runner_sex == "F").sum()), int((runner_sex == "M").sum())
+df_t, crit = n_f + n_m - 2, stats.t.ppf(0.975, n_f + n_m - 2)
+for d_i, said in zip(power["d"], power["power (t-test, runner means)"]):
+    nc = d_i * np.sqrt(n_f * n_m / (n_f + n_m))
+    np.testing.assert_allclose(said, 1 - stats.nct.cdf(crit, df_t, nc) + stats.nct.cdf(-crit, df_t, nc), atol=1e-6)
+assert f"would find them with power {power['power (t-test, runner means)'].iloc[0]:.2f}" in CLAIMS, CLAIMS
+# The mixed model's choices, seen in what it predicts: a curved speed effect only with degree 2,
+# no height effect when the body inputs are dropped.
+def knee_at(**change):
+    return default.predict({**{k: [v] for k, v in base.items()}, **{k: [v] for k, v in change.items()}},
+                           range_of_motion=False)[0][:, knee]
+step1, step2 = knee_at(speed_m_s=4.0) - knee_at(), knee_at(speed_m_s=5.0) - knee_at(speed_m_s=4.0)
+assert (not np.allclose(step1, step2, atol=1e-9)) == (choice["degree"] == 2)
+assert (effects.loc["+10 cm of height", "mixed (default)"] < 1e-9) == (choice["penalty"] is None)
+assert f"chose a speed effect of degree {choice['degree']}" in CLAIMS, CLAIMS
+# The bands: one scale, two multipliers.
+band = default.step5_.bands_[default.step5_.cohorts_[0]]
+np.testing.assert_allclose(widths, band.curve_multiplier / band.multiplier, rtol=1e-9)
+assert (c_default.curve_band >= c_default.band).all() and gen.cycle(**base).band is None
+# The top of the app's speed slider, for the app's own starting runner.
+import sys
+sys.path.insert(0, str(Path(bm.__file__).resolve().parents[1]))   # the repository: the app's pages
+from biomotion_app import generator as page
+assert page.LIMITS["speed_m_s"][1] == 7.5
+for name, g in (("mixed (default)", default), ("pls-runner", gen)):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        c = g.cycle(**app_runner)
+    assert f"{100 * c.rom_scale:.0f} %" in CLAIMS.split(f"by the {name} model")[0].rsplit(";", 1)[-1], (name, CLAIMS)
 ''',
         "solution": '''
 import re
@@ -395,6 +536,36 @@ d = results["loso"].duration
 d = d[d["model"] == "generator"].dropna()
 r2 = 1 - ((d["predicted_s"] - d["measured_s"]) ** 2).sum() / ((d["measured_s"] - d["measured_s"].mean()) ** 2).sum()
 assert f"predicted with R^2 {r2:.2f}" in CLAIMS, CLAIMS
+# The fixed text on the SEM: below the curves' SD while the ICC is positive, below sqrt(2) SD always.
+pcg = results["loso"].per_curve
+pcg = pcg[(pcg["model"] == "generator") & (pcg["kind"] == "angle") & pcg["moving"]]
+assert (pcg.loc[pcg["icc"] > 0, "sem"] <= pcg.loc[pcg["icc"] > 0, "pooled_sd"] + 1e-12).all()
+assert (pcg["sem"] <= np.sqrt(2) * pcg["pooled_sd"] * 1.01).all()
+assert (f"{int((pcg['icc'] < 0).sum())} of the generator's {len(pcg)} moving curves have an ICC below 0" in CLAIMS
+        if (pcg["icc"] < 0).any() else "none of the generator's" in CLAIMS), CLAIMS
+# The recap: the paper's gender terms are where the trial-level test finds gender.
+trial_terms = paper_fit.gender_table().query("p_trial < @paper_fit.alpha")["PC"].tolist()
+assert f"gender terms on {', '.join(trial_terms) or 'no PC'};" in CLAIMS, CLAIMS
+# Every comparison stated: its ratio of pooled means recomputed, its verdict read from its interval.
+def pooled_ratio(r, model, reference):
+    pc = r.per_curve[(r.per_curve["kind"] == "angle") & r.per_curve["moving"]]
+    return pc[pc["model"] == model]["rmse"].sum() / pc[pc["model"] == reference]["rmse"].sum()
+stated = re.findall(r"([0-9.]+) \\[([0-9.]+), ([0-9.]+)\\] against (.+?) \\(lower on (\\d+) of (\\d+) runners: "
+                    r"(better|worse|indistinguishable)\\)", CLAIMS)
+assert len(stated) >= 4, stated
+for ratio, low, high, name, _, _, said in stated:
+    assert said == ("better" if float(high) < 1 else "worse" if float(low) > 1 else "indistinguishable"), said
+inverse = {v: k for k, v in NAMES.items()}
+for r, claims_part in ((results["loso"], CLAIMS.split("the mixed model's RMSE")[0]),
+                       (mixed_results, CLAIMS.split("the mixed model's RMSE")[1])):
+    for ratio, *_, name, _, _, _ in re.findall(r"([0-9.]+) \\[([0-9.]+), ([0-9.]+)\\] against (.+?) \\(lower on "
+                                              r"(\\d+) of (\\d+) runners: (\\w+)\\)", claims_part):
+        reference = inverse.get(name) or next(m for m, label in r.labels.items() if label.endswith(name))
+        np.testing.assert_allclose(float(ratio), pooled_ratio(r, "generator", reference), atol=6e-4)
+# The bands counted by hand are the library's coverage, exactly.
+cov = mixed_results.band_coverage.query("model == 'generator' and group == 'moving'").set_index("kind")["coverage"]
+np.testing.assert_allclose(np.mean(np.concatenate([x.ravel() for x in samples])), cov["pointwise"], rtol=1e-12)
+np.testing.assert_allclose(in_whole / 100, cov["whole-curve"], rtol=1e-12)
 for protocol, low, high in re.findall(r"(loo|loso): difference [-+][0-9.]+ deg \\[([-+][0-9.]+), ([-+][0-9.]+)\\]", CLAIMS):
     low, high = float(low), float(high)
     said = CLAIMS.split(f"{protocol}: difference", 1)[1].split(";")[0]
@@ -422,15 +593,83 @@ def test_instructor_notebook_runs_and_its_sentences_hold(path, warm_cache, tmp_p
     print(f"{path.name} (instructor): {elapsed:.1f} s")
 
 
+def _failing(tests: list[str]) -> str:
+    """Code that runs each autograder test in the kernel and fails if any passes: on an
+    unanswered student version every one must fail (the instructor run shows they pass
+    on the solutions)."""
+    return f'''
+_passed = []
+for _k, _test in enumerate({json.dumps(tests)}, start=1):
+    try:
+        exec(_test, globals())
+    except Exception:
+        pass
+    else:
+        _passed.append(_k)
+assert not _passed, f"the autograder tests of exercise(s) {{_passed}} pass without an answer"
+'''
+
+
 @pytest.mark.parametrize("path", LESSONS, ids=_ids(LESSONS))
 def test_student_version_runs_without_shared_data(path, warm_cache, tmp_path, monkeypatch):
     """The handout on a fresh clone: no solutions and no ../shared (the kernel inherits the
     environment, and BIOMOTION_NO_SHARED=1 makes the optional Hamner parts fall back)."""
     monkeypatch.setenv("BIOMOTION_NO_SHARED", "1")
-    handout, _ = student.student_version(nbformat.read(path, as_version=4), path.name)
-    claims, elapsed = run_notebook(handout, tmp_path, f"student {path.name}", CHECKS[path.stem]["shared"])
+    nb = nbformat.read(path, as_version=4)
+    handout, _ = student.student_version(nb, path.name)
+    tests = [t for c in nb.cells for t in _hidden_tests(c.source)]
+    assert len(tests) >= 2
+    claims, elapsed = run_notebook(handout, tmp_path, f"student {path.name}",
+                                   CHECKS[path.stem]["shared"] + _failing(tests))
     assert claims
     print(f"{path.name} (student, no shared data): {elapsed:.1f} s")
+
+
+def test_nbgrader_makes_the_same_handout_and_grades_it(tmp_path, warm_cache):
+    """The grading path of TEACHING.md, with nbgrader itself: ``scripts/nbgrader_course.py``,
+    ``nbgrader generate_assignment`` of every lesson (the same student version as the
+    script's, cell by cell), then ``nbgrader autograde`` of lesson 1 handed in twice: with
+    the solutions (every autograded point; the written answers wait for a person) and
+    unanswered (no point)."""
+    from nbgrader.api import Gradebook
+
+    course = tmp_path / "course"
+    assert course_script.main([str(course)]) == 0
+    assert course_script.main([str(course)]) == 2  # an existing source notebook is kept
+    # nbgrader runs alembic (its database migrations) from PATH: this environment's
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+
+    def nbgrader(*args):
+        done = subprocess.run([sys.executable, "-m", "nbgrader", *args], cwd=course, env=env,
+                              capture_output=True, text=True, timeout=900)
+        assert done.returncode == 0, f"nbgrader {' '.join(args)}:\n{done.stdout}\n{done.stderr}"
+
+    def unlocked(cell):
+        return {k: v for k, v in cell.metadata.items() if k != "nbgrader"}
+
+    for path in LESSONS:
+        name = course_script.assignment_name(path)
+        nbgrader("generate_assignment", name)
+        release = nbformat.read(course / "release" / name / path.name, as_version=4)
+        handout, _ = student.student_version(nbformat.read(path, as_version=4), path.name)
+        assert [c.source for c in release.cells] == [c.source for c in handout.cells], path.name
+        assert [unlocked(c) for c in release.cells] == [unlocked(c) for c in handout.cells], path.name
+
+    lesson, name = LESSONS[0], "lesson1"
+    for who, handed_in in (("key", course / "source"), ("blank", course / "release")):
+        (course / "submitted" / who / name).mkdir(parents=True)
+        shutil.copy(handed_in / name / lesson.name, course / "submitted" / who / name / lesson.name)
+    nbgrader("autograde", name)
+    with Gradebook(f"sqlite:///{course / 'gradebook.db'}") as gradebook:
+        scores = {who: {g.name: (g.auto_score, g.max_score)
+                        for nb in gradebook.find_submission(name, who).notebooks for g in nb.grades}
+                  for who in ("key", "blank")}
+    tests = sorted(g for g in scores["key"] if g.endswith("-tests"))
+    answers = sorted(g for g in scores["key"] if g.endswith("-answer"))
+    assert len(tests) == len(answers) == 3, scores
+    assert all(scores["key"][g][0] == scores["key"][g][1] > 0 for g in tests), scores["key"]
+    assert all(scores["key"][g][0] is None for g in answers), scores["key"]  # graded by hand
+    assert all(auto == 0 for auto, _ in scores["blank"].values()), scores["blank"]
 
 
 def test_teacher_edit_in_jupyterlab_is_kept(tmp_path, warm_cache):
@@ -500,6 +739,27 @@ def test_html_export_shares_plotly_and_loads_nothing_from_elsewhere():
     assert "Plotly.newPlot" in page
 
 
+def test_teaching_guide_times_add_up():
+    """TEACHING.md's time table is each lesson's own stated duration, its totals are their
+    sums, and its 2-hour path runs without gaps from 0:00 to 2:00."""
+    teaching = (NOTEBOOK_DIR / "TEACHING.md").read_text()
+    rows = dict(((int(n), (int(a), int(b))) for n, a, b in
+                 re.findall(r"^\| (\d) \| (\d+) min \| (\d+) min \|$", teaching, re.M)))
+    stated = {}
+    for path in LESSONS:
+        first = nbformat.read(path, as_version=4).cells[0].source
+        duration = re.search(r"\*\*Duration\*\* \| (\d+) min in class.*?exercises (\d+) min", first)
+        stated[int(path.stem[:2])] = (int(duration.group(1)), int(duration.group(2)))
+    assert rows == stated
+    total = re.search(r"^\| \*\*total\*\* \| \*\*(\d+) min\*\* \| \*\*(\d+) min\*\* \|$", teaching, re.M)
+    assert tuple(map(int, total.groups())) == tuple(map(sum, zip(*stated.values())))
+    assert f"**{total.group(1)} min in class and {total.group(2)} min" in teaching
+    path_rows = re.findall(r"^\| (\d):(\d\d)-(\d):(\d\d) \|", teaching, re.M)
+    minutes = [(60 * int(a) + int(b), 60 * int(c) + int(d)) for a, b, c, d in path_rows]
+    assert minutes[0][0] == 0 and minutes[-1][1] == 120
+    assert all(end == start for (_, end), (start, _) in zip(minutes, minutes[1:])), minutes
+
+
 def test_binder_configuration():
     """mybinder.org (repo2docker) reads binder/: the package's own requirement files, the
     Python the package requires, and a postBuild that installs biomotion, makes the student
@@ -507,6 +767,9 @@ def test_binder_configuration():
     binder = ROOT / "binder"
     requirements = (binder / "requirements.txt").read_text().split()
     assert {"../requirements.txt", "../requirements-notebooks.txt"} <= set(requirements)
+    # the app inside a student's session, at .../proxy/8501/ (TEACHING.md says how)
+    assert any(r.startswith("jupyter-server-proxy") for r in requirements)
+    assert "/proxy/8501/" in (NOTEBOOK_DIR / "TEACHING.md").read_text()
     runtime = (binder / "runtime.txt").read_text().strip()
     pyproject = (ROOT / "pyproject.toml").read_text()
     minimum = re.search(r'requires-python = ">=(\d+\.\d+)"', pyproject).group(1)

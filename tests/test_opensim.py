@@ -99,6 +99,14 @@ def test_lumbar_split_composes_exactly(rng):
     assert_allclose(q @ q @ q @ q, whole, atol=1e-10)
 
 
+def test_raw_table_is_the_file_as_written(tmp_path):
+    table = bm.read_mot_table(write_mot(tmp_path / "a.mot", COLS, small_rows(), legs=False))
+    assert list(table.columns) == COLS
+    assert_allclose(table.to_numpy(), np.array(small_rows()))
+    with pytest.raises(bm.DataError, match="file not found"):
+        bm.read_mot_table(tmp_path / "nope.mot")
+
+
 def test_input_file_unchanged(tmp_path):
     p = write_mot(tmp_path / "a.mot", COLS, small_rows())
     before = p.read_bytes()

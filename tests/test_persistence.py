@@ -34,7 +34,7 @@ INPUTS = _cohort().meta.iloc[[4, 5]][["age", "sex", "height_m", "weight_kg", "sp
 
 @pytest.fixture(scope="module")
 def gen():
-    return BioMotionGenerator(pa_iterations=200).fit(_cohort())
+    return BioMotionGenerator(regression="pls", pa_iterations=200).fit(_cohort())
 
 
 def test_round_trip_predicts_identically(gen, tmp_path):
@@ -61,7 +61,7 @@ def test_round_trip_predicts_identically(gen, tmp_path):
 
 
 def test_fixed_components_model_round_trips(tmp_path):
-    g = BioMotionGenerator(n_components=2).fit(_cohort(seed=1))
+    g = BioMotionGenerator(regression="pls", n_components=2).fit(_cohort(seed=1))
     save_generator(g, tmp_path / "m.npz")
     loaded = load_generator(tmp_path / "m.npz")
     assert loaded.parallel_ is None and loaded.n_components_ == 2
@@ -74,7 +74,7 @@ def test_mean_only_model_round_trips(tmp_path):
     rng = np.random.default_rng(0)
     noise = Observations(rng.standard_normal(obs.W.shape), obs.meta)
     with pytest.warns(UserWarning, match="retained no component"):
-        g = BioMotionGenerator(pa_iterations=100).fit(noise)
+        g = BioMotionGenerator(regression="pls", pa_iterations=100).fit(noise)
     assert g.n_components_ == 0
     assert_allclose(g.predict(INPUTS)[0], noise.W.mean(axis=0), atol=1e-12)
     save_generator(g, tmp_path / "mean.npz")
@@ -137,11 +137,11 @@ def test_write_is_atomic(gen, tmp_path, monkeypatch):
     assert path.read_bytes() == b"previous model"
     assert [p.name for p in tmp_path.iterdir()] == ["model.npz"]
     with pytest.raises(NotFittedError):
-        save_generator(BioMotionGenerator(), tmp_path / "x.npz")
+        save_generator(BioMotionGenerator(regression="pls"), tmp_path / "x.npz")
 
 
 def test_statistical_choices_and_gender_table_round_trip(tmp_path):
-    g = BioMotionGenerator(pa_iterations=50, pa_method="correlation", gender_test="trial",
+    g = BioMotionGenerator(regression="pls", pa_iterations=50, pa_method="correlation", gender_test="trial",
                            pls_scale=False).fit(_cohort(seed=2))
     save_generator(g, tmp_path / "m.npz")
     loaded = load_generator(tmp_path / "m.npz")
@@ -162,10 +162,12 @@ def test_model_written_before_the_statistical_choices_loads_as_fitted(gen, tmp_p
     save_generator(gen, path)
     with np.load(path, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files if k not in ("pca_scale", "quadratic_coef")
-                  and not k.startswith(("gender_table_", "contact_"))}
+                  and not k.startswith(("gender_table_", "contact_", "style_"))}
     meta = json.loads(str(arrays["meta"]))
     meta["format_version"] = 1
-    for key in ("pa_null", "gender_test", "pls_scale", "regression", "band_level"):
+    del meta["style"]
+    for key in ("pa_null", "gender_test", "pls_scale", "regression", "band_level",
+                "style_components"):
         del meta["parameters"][key]
     for key in ("gender_table_columns", "contact_source", "contact_n_fitted", "mixed"):
         del meta[key]

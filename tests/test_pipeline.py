@@ -7,7 +7,7 @@ from numpy.testing import assert_allclose
 
 from biomotion import DataError, Observations, VARIABLES, read_cohort, write_bvh
 from biomotion.steps._pipeline import CleaningReport, REPORT_COLUMNS, extract_observations
-from synthetic import running_trial
+from _cohorts import running_trial
 
 KNEE = VARIABLES.index("RightLowerLeg.z")
 HEADER = "subject,trial,file,sex,age,height_m,weight_kg,speed_m_s\n"

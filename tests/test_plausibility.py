@@ -11,7 +11,7 @@ import pytest
 
 import biomotion as bm
 from biomotion.io._plausibility import check_angle_units, check_frame_time
-from synthetic import running_trial
+from _cohorts import running_trial
 
 HEADER = "subject,trial,file,sex,age,height_m,weight_kg,speed_m_s\n"
 COLS = ["time", "pelvis_tilt", "pelvis_ty", *bm.LEG_COORDINATES]

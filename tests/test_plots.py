@@ -1,6 +1,8 @@
-"""Figure builders of biomotion._plots: content checked against the input data."""
+"""Figure builders of biomotion.plots: content checked against the input data."""
 
 import base64
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
@@ -9,7 +11,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 import biomotion as bm
-from biomotion import _plots
+from biomotion import plots
 
 N = 50
 
@@ -279,5 +281,50 @@ def test_cycle_with_spread_draws_a_prediction_band(obs):
 
 
 def test_public_names_exported():
-    for name in _plots.__all__:
-        assert getattr(bm, name) is getattr(_plots, name)
+    assert plots.__all__ and set(plots.__all__) <= set(bm.__all__)
+    for name in plots.__all__:
+        assert getattr(bm, name) is getattr(plots, name)
+    assert set(plots.__all__) <= set(dir(bm))
+    assert set(bm.__all__) - set(plots.__all__) == {
+        name for module in (bm.core, bm.io, bm.steps, bm.model, bm.evaluation, bm.datasets)
+        for name in module.__all__}
+
+
+# The library without the app's stack: plotly and streamlit are made unimportable in a
+# fresh interpreter (None in sys.modules), then a model is fitted and a BVH written.
+WITHOUT_PLOTLY = """
+import sys
+sys.modules["plotly"] = None
+sys.modules["streamlit"] = None
+import biomotion as bm
+obs, _ = bm.load_observations("simulated-lab")
+gen = bm.BioMotionGenerator(pa_iterations=50).fit(obs)
+cycle = gen.cycle(age=30, sex="F", height_m=1.68, weight_kg=60, speed_m_s=3.5)
+cycle.to_bvh(sys.argv[1], n_cycles=2, fps=120)
+print(bm.read_bvh(sys.argv[1]).n_frames)
+try:
+    bm.fig_strides
+except ImportError as exc:
+    print("figures:", exc)
+"""
+
+
+def test_library_works_without_plotly_and_streamlit(tmp_path):
+    """``import biomotion``, a fit and a BVH need neither plotly nor streamlit (the app's
+    stack, kept in requirements.txt for the app); a figure then says what is missing."""
+    bvh = tmp_path / "run.bvh"
+    proc = subprocess.run([sys.executable, "-c", WITHOUT_PLOTLY, str(bvh)], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    frames, message = proc.stdout.strip().splitlines()[-2:]
+    assert int(frames) > 100 and bvh.read_text().startswith("HIERARCHY")
+    assert "biomotion.fig_strides draws with plotly" in message
+    assert "pip install plotly" in message
+
+
+def test_import_biomotion_leaves_plotly_and_streamlit_unimported():
+    code = ("import sys, biomotion; print('plotly' in sys.modules, 'streamlit' in sys.modules); "
+            "biomotion.fig_strides; print('plotly' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120, check=True)
+    assert proc.stdout.split() == ["False", "False", "True"]

@@ -72,7 +72,7 @@ def test_subject_grouped_choice_ignores_runner_identity(rng):
     with pytest.raises(ValueError, match="needs groups"):
         ScoreRegression(cv="group").fit(X, None, y)
     with pytest.raises(ValueError, match="pls_cv='x'"):
-        BioMotionGenerator(pls_cv="x").fit(_tiny_observations(rng))
+        BioMotionGenerator(regression="pls", pls_cv="x").fit(_tiny_observations(rng))
 
 
 def test_input_selection_keeps_the_informative_input(rng):

@@ -95,9 +95,16 @@ def test_unwritable_or_existing_folder(tmp_path):
         biomotion.simulate_lab(existing, n_runners=1, n_women=0)
     assert [p.name for p in existing.iterdir()] == ["keep.txt"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["lab"]  # no temporary left behind
+    # issue 25: overwrite replaces only a lab simulate wrote, never a folder holding keep.txt
+    with pytest.raises(biomotion.DataError, match="no truth.json of a simulated lab"):
+        biomotion.simulate_lab(existing, n_runners=1, n_women=1, overwrite=True)
+    assert [p.name for p in existing.iterdir()] == ["keep.txt"]
+    (existing / "keep.txt").unlink()
+    biomotion.simulate_lab(existing, n_runners=1, n_women=0, n_failed=0, n_glitched=0,
+                           overwrite=True)
     biomotion.simulate_lab(existing, n_runners=1, n_women=1, overwrite=True, n_failed=0,
                            n_glitched=0)
-    assert not (existing / "keep.txt").exists() and (existing / "cohort.csv").is_file()
+    assert (existing / "cohort.csv").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["lab"]
 
 

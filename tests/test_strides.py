@@ -8,7 +8,7 @@ from numpy.testing import assert_allclose
 
 from biomotion import DataError, Motion, VARIABLES
 from biomotion.steps._strides import analyse_strides, detect_foot_strikes
-from synthetic import running_trial
+from _cohorts import running_trial
 
 
 def _errors_frames(found, truth, fps):

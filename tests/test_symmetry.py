@@ -79,3 +79,21 @@ def test_errors(rng):
         symmetrise(W, np.ones(len(VARIABLES), bool), weight=0.7)
     with pytest.raises(ValueError, match="left_strike_phase"):
         mirror_cycles(W, left_strike_phase=1.2)
+
+
+def test_each_stride_is_mirrored_at_its_own_left_strike_phase():
+    import pandas as pd
+
+    from biomotion.model._symmetry import left_strike_phases
+
+    meta = pd.DataFrame({"subject": ["a", "a", "b", "c"],
+                         "left_strike_phase": [0.48, np.nan, 0.53, np.nan]})
+    phases = left_strike_phases(meta)
+    # its own; its runner's other stride; its own; no measurement of this runner: 0.5
+    np.testing.assert_allclose(phases, [0.48, 0.48, 0.53, 0.5])
+    assert (left_strike_phases(meta.drop(columns="left_strike_phase")) == 0.5).all()
+    rng = np.random.default_rng(3)
+    W = rng.normal(size=(4, 20, 72))
+    observed = np.ones(72, bool)
+    rows = np.stack([symmetrise(W[i:i + 1], observed, 0.5, p)[0] for i, p in enumerate(phases)])
+    np.testing.assert_allclose(symmetrise(W, observed, 0.5, phases), rows, atol=1e-12)

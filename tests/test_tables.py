@@ -154,6 +154,7 @@ def test_generic_unknown_variable(tmp_path):
 # ------------------------------------------------------------- real data
 
 
+@pytest.mark.slow
 @pytest.mark.shared
 def test_bmc_ric_tables(bmc_ric_dir):
     files = sorted((bmc_ric_dir / "angles").glob("*angs.txt"))

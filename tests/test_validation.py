@@ -13,6 +13,8 @@ from biomotion.evaluation import _metrics, _validation
 from biomotion.model import _generator
 from biomotion import Observations, VARIABLES, icc, icc_table, sem, validate
 
+from _cohorts import synthetic
+
 # Shrout & Fleiss (1979), Table 2: 6 targets x 4 judges, and their Table 4 values.
 SF_RATINGS = np.array([[9, 2, 5, 8], [6, 1, 3, 2], [8, 4, 6, 8],
                        [7, 1, 2, 6], [10, 5, 6, 9], [6, 2, 4, 7]], float)
@@ -20,53 +22,32 @@ SF_VALUES = {"ICC1": 0.17, "ICC2": 0.29, "ICC3": 0.71,
              "ICC1k": 0.44, "ICC2k": 0.62, "ICC3k": 0.91}
 
 
-def synthetic(n_subjects=6, speeds=(2.5, 3.5, 4.5), n_samples=16, noise=0.3, seed=0,
-              style=1.0):
-    """Cohort whose cycles are linear in the inputs plus a subject style and noise."""
-    rng = np.random.default_rng(seed)
-    phase = 2 * np.pi * np.arange(n_samples) / n_samples
-    basis = np.stack([np.sin(h * phase + rng.uniform(0, 2 * np.pi))
-                      for h in (1, 2, 3) for _ in range(2)])          # (6, N)
-    mean = rng.normal(0, 10, (basis.shape[0], 72)).T @ basis         # (72, N)
-    effects = rng.normal(0, 4, (4, 72, basis.shape[0])) @ basis      # (inputs, 72, N)
-    styles = rng.normal(0, style, (n_subjects, 72, basis.shape[0])) @ basis
-    rows, cycles = [], []
-    for s in range(n_subjects):
-        sex = "MF"[s % 2]
-        height = 1.62 + 0.2 * rng.random() + (0.08 if sex == "M" else 0)
-        weight = 22 * height ** 2 + rng.normal(0, 3)
-        age = 20 + 30 * rng.random()
-        for t, v in enumerate(speeds):
-            x = np.array([(age - 35) / 10, (height - 1.75) / 0.1, (weight - 68) / 8, v - 3.5])
-            cycle = mean + np.tensordot(x, effects, 1) + styles[s]
-            cycle = cycle + rng.normal(0, noise, cycle.shape)
-            cycle[:3] *= 0.01                                        # translations in m
-            cycle[1] += 1.0
-            cycles.append(cycle.T)
-            rows.append({"subject": f"S{s:02d}", "trial": f"run{t}", "sex": sex, "age": age,
-                         "height_m": height, "weight_kg": weight, "speed_m_s": v,
-                         "stride_duration_s": 0.75 - 0.05 * v})
-    return Observations(np.array(cycles), pd.DataFrame(rows))
-
-
 class RecordingGenerator:
     """Stand-in generator: predicts the training mean, records what it was fitted on."""
 
     fitted_on: list = []
+    parallel_ = None
+    factors_ = ("age", "height_m", "weight_kg", "speed_m_s", "gender")
 
     def __init__(self, **params):
         self.params = params
 
-    def fit(self, obs, pa_reference=None, **internal):
+    def fit(self, obs, pa_reference=None):
         type(self).fitted_on.append(obs.meta[["subject", "trial"]].copy())
         self.mean_ = obs.W.mean(axis=0)
         self.duration_ = obs.meta["stride_duration_s"].mean()
         return self
 
+    def _fit(self, obs, pa_reference=None, gram=None, style=True):  # validate's entry
+        return self.fit(obs)
+
+    def band(self):
+        return None
+
     def predict(self, inputs):
         return np.repeat(self.mean_[None], len(inputs), axis=0)
 
-    def predict_with_duration(self, inputs):
+    def predict_with_duration(self, inputs, range_of_motion=True):
         return self.predict(inputs), np.full(len(inputs), self.duration_)
 
 
@@ -260,14 +241,20 @@ def test_summary_json_and_histograms(recording):
     data = json.loads(res.to_json())
     assert data["protocol"] == "loso" and data["n_folds"] == 4
     assert {r["model"] for r in data["stats"]} == set(biomotion.VALIDATION_MODELS)
+    # every comparison of the generator with a baseline, with its interval over runners
+    assert {(r["model"], r["reference"]) for r in data["comparisons"]} == {
+        ("generator", b) for b in biomotion.BASELINES}
+    assert all(r["ci_low"] <= r["ratio"] <= r["ci_high"] for r in data["comparisons"])
+    assert "RMSE of each model / each reference" in text
+    assert text.index("RMSE deg") < text.index("SEM deg")  # RMSE leads
     hist = res.histogram("icc")
-    assert hist.groupby("model")["count"].sum().tolist() == [len(obs)] * 4
+    assert hist.groupby("model")["count"].sum().tolist() == [len(obs)] * len(res.models)
     n_angle_curves = (res.per_curve.query("model == 'generator'")["kind"] == "angle").sum()
     assert res.histogram("sem", bins=5).groupby("model")["count"].sum().eq(n_angle_curves).all()
     per_var = res.per_variable("generator").set_index("variable")
     knee = res.per_curve.query("model == 'generator' and variable == 'RightLowerLeg.z'")
     assert_allclose(per_var.loc["RightLowerLeg.z", "sem"], knee["sem"].mean())
-    assert res.baselines == ("mean_cycle", "least_squares_speed", "least_squares")
+    assert res.baselines == tuple(biomotion.BASELINES)
     stats = res.stats().set_index(["metric", "model"])
     curve_sem = res.per_curve.query("model == 'least_squares' and kind == 'angle'")["sem"]
     assert_allclose(stats.loc[("sem_per_curve_deg", "least_squares"), "p95"],
@@ -297,8 +284,8 @@ def test_protocol_errors(recording):
 
 def test_generator_loo_end_to_end_and_pa_reuse():
     obs = synthetic(n_subjects=6, noise=0.5, style=0.5)
-    params = {"pa_iterations": 30, "random_state": 3}
-    res = validate(obs, "loo", generator_params=params)
+    params = {"regression": "pls", "pa_iterations": 30, "random_state": 3}
+    res = validate(obs, "loo", generator_params=params, range_of_motion=False)  # synthetic
     stats = res.stats().set_index(["metric", "model"])["mean"]
     # Cycles are linear in the inputs: the generator must beat the mean cycle.
     assert stats[("sem_per_curve_deg", "generator")] < 0.8 * stats[("sem_per_curve_deg",
@@ -312,13 +299,14 @@ def test_generator_loo_end_to_end_and_pa_reuse():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # held-out speeds may lie outside the fold
             gen = biomotion.BioMotionGenerator(**params).fit(train)
-            expected = gen.predict(obs.meta.iloc[test_idx][_validation._INPUTS])
+            expected = gen.predict(obs.meta.iloc[test_idx][_validation._INPUTS],
+                                   range_of_motion=False)
         assert_allclose(res.predictions["generator"][test_idx], expected, atol=1e-9)
 
 
 
 @pytest.mark.parametrize("protocol", ["loo", "loso"])
-@pytest.mark.parametrize("preset", ["default", "paper"])
+@pytest.mark.parametrize("preset", ["pls-runner", "paper"])
 def test_fast_folds_equal_refitting_everything(protocol, preset):
     """The folds' shortcuts (reused random curves, Gram matrix cut from the cohort's,
     threads) change no prediction: every fold refitted from scratch agrees."""
@@ -340,6 +328,7 @@ def test_fast_folds_equal_refitting_everything(protocol, preset):
         assert_allclose(part.loc[test_idx, "predicted_s"], duration, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_fast_folds_at_paper_size():
     """The simulated lab (105 x 3600): three loo folds refitted from scratch with an SVD."""
     from threadpoolctl import threadpool_limits
@@ -347,13 +336,13 @@ def test_fast_folds_at_paper_size():
     from biomotion.model._pca import MotionPCA
 
     obs, _ = biomotion.load_observations("simulated-lab")
-    res = validate(obs, "loo")
+    res = validate(obs, "loo", preset="pls-runner")
     for fold in (0, 104):
         test_idx = res.folds[fold]
         train = obs.subset(np.setdiff1d(np.arange(len(obs)), test_idx))
         with warnings.catch_warnings(), threadpool_limits(1, "blas"):
             warnings.simplefilter("ignore")
-            gen = biomotion.BioMotionGenerator().fit(train)
+            gen = biomotion.BioMotionGenerator(regression="pls").fit(train)
             svd = MotionPCA(solver="svd").fit(train.W)
             expected = gen.predict(obs.meta.iloc[test_idx][_validation._INPUTS])
         assert_allclose(res.predictions["generator"][test_idx], expected, atol=1e-8)

@@ -8,8 +8,7 @@ from numpy.testing import assert_allclose
 
 from biomotion import (BASELINES, BioMotionGenerator, Observations, VARIABLES, pool_cohorts,
                        validate)
-from biomotion.evaluation._validation import _least_squares, _numeric_inputs
-from test_validation import synthetic
+from _cohorts import synthetic
 
 
 @pytest.fixture(scope="module")
@@ -41,14 +40,17 @@ def test_every_model_on_the_same_loso_folds(cohort, results):
             expect_paper, expect_mixed = paper.predict(held), mixed.predict(held)
         assert_allclose(results.predictions["paper"][test_idx], expect_paper, atol=1e-8)
         assert_allclose(results.predictions["generator"][test_idx], expect_mixed, atol=1e-8)
-        x = _numeric_inputs(cohort.meta)
-        speed_only = _least_squares(x[train_idx, 4:5], train.W.reshape(len(train), -1),
-                                    x[test_idx, 4:5]).reshape(len(test_idx), *cohort.W.shape[1:])
-        assert_allclose(results.predictions["least_squares_speed"][test_idx], speed_only)
+        # least squares on speed, by numpy's lstsq on [1, speed] (no standardisation)
+        v = cohort.meta["speed_m_s"].to_numpy(float)
+        coef = np.linalg.lstsq(np.column_stack([np.ones(len(train_idx)), v[train_idx]]),
+                               train.W.reshape(len(train), -1), rcond=None)[0]
+        speed_only = (np.column_stack([np.ones(len(test_idx)), v[test_idx]]) @ coef)
+        assert_allclose(results.predictions["least_squares_speed"][test_idx],
+                        speed_only.reshape(len(test_idx), *cohort.W.shape[1:]), atol=1e-9)
 
 
 def test_band_coverage_is_the_share_of_measured_samples_inside(cohort, results):
-    cov = results.band_coverage.set_index(["model", "group"])["coverage"]
+    cov = results.band_coverage.set_index(["model", "kind", "group"])["coverage"]
     assert set(results.band_coverage["model"]) == {"generator"}  # PLS has no band
     angles = np.array([not v.startswith("Pelvis.t") for v in VARIABLES])
     subjects = cohort.meta["subject"].to_numpy()
@@ -61,7 +63,7 @@ def test_band_coverage_is_the_share_of_measured_samples_inside(cohort, results):
                 cohort.subset(np.flatnonzero(~rows)))
             err = np.abs(cohort.W[rows] - gen.predict(cohort.meta[rows]))
         inside.append((err <= gen.band_.half_width)[..., angles])
-    assert_allclose(cov[("generator", "all")], np.concatenate(inside).mean())
+    assert_allclose(cov[("generator", "pointwise", "all")], np.concatenate(inside).mean())
     assert "Prediction band" in results.summary()
     table = results.table()
     assert list(table.index) == list(results.models)

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # builds and installs a wheel
+
 ROOT = Path(__file__).resolve().parents[1]
 #: Generous bound for one step on a busy 2-core machine (build ~15 s, README example ~15 s).
 STEP_LIMIT_S = 300
@@ -98,20 +100,35 @@ def installed(tmp_path_factory):
 def test_wheel_ships_the_data_and_nothing_else(installed):
     *_, wheel = installed
     names = set(zipfile.ZipFile(wheel).namelist())
-    tracked_data = [f for f in _tracked_files() if f.startswith("biomotion/datasets/data/")]
+    # data/ in the repository is biomotion/datasets/data/ in the wheel (pyproject.toml)
+    tracked_data = [f"biomotion/datasets/{f}" for f in _tracked_files() if f.startswith("data/")]
     assert tracked_data, "no bundled data found in the repository"
     missing = sorted(set(tracked_data) - names)
     assert not missing, f"package data missing from the wheel: {missing[:5]}"
     assert not [n for n in names if n.startswith(("tests/", "scripts/", "notebooks/", "docs/"))]
 
 
+def test_wheel_holds_the_library_only(installed):
+    """One top-level package, biomotion, with every module of the clone: the app
+    (biomotion_app/) runs from the repository and is not installed."""
+    *_, wheel = installed
+    names = zipfile.ZipFile(wheel).namelist()
+    top = {n.split("/", 1)[0] for n in names if ".dist-info/" not in n}
+    assert top == {"biomotion"}, top
+    modules = [f for f in _tracked_files() if f.startswith("biomotion/") and f.endswith(".py")]
+    missing = sorted(set(modules) - set(names))
+    assert not missing, f"modules missing from the wheel: {missing[:5]}"
+
+
 def test_imports_from_the_wheel_not_the_clone(installed):
     python, _, env, elsewhere, _ = installed
-    proc = _run([python, "-c", "import biomotion, sys; print(biomotion.__file__)"],
-                elsewhere, env, "import")
-    location = Path(proc.stdout.strip())
-    assert python.parent.parent in location.parents, location
-    assert ROOT not in location.parents
+    code = ("import biomotion as bm; print(bm.__file__); "
+            "print(bm.list_cohorts().set_index('name').location['bmc-ric'])")
+    proc = _run([python, "-c", code], elsewhere, env, "import")
+    for location in map(Path, proc.stdout.split()):  # the package, then its bundled data
+        assert python.parent.parent in location.parents, location
+        assert ROOT not in location.parents
+    assert Path(proc.stdout.split()[1]).match("biomotion/datasets/data/bmc-ric")
 
 
 def test_readme_library_example_runs_outside_the_clone(installed):

@@ -14,12 +14,14 @@ import argparse
 import sys
 import warnings
 
-from . import _cache as _cli_cache, _data as _cli_data, _model as _cli_model, _sim as _cli_sim
+from . import (_cache as _cli_cache, _crowd as _cli_crowd, _data as _cli_data,
+               _model as _cli_model, _sim as _cli_sim)
+from ._args import check_body
 from ..core._errors import DATA_ERRORS, raise_if_bug
 
 __all__ = ["main", "build_parser"]
 
-_GROUPS = (_cli_data, _cli_sim, _cli_model, _cli_cache)
+_GROUPS = (_cli_data, _cli_sim, _cli_model, _cli_crowd, _cli_cache)
 #: Exit status of bad input or arguments (argparse's own), and of a bug (sysexits EX_SOFTWARE).
 EXIT_BAD_INPUT, EXIT_BUG = 2, 70
 
@@ -52,6 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     previous = warnings.showwarning
     warnings.showwarning = _show_warning
     try:
+        check_body(args)  # a BMI or mass derived from two options, before any work
         return int(args.func(args) or 0)
     except (*DATA_ERRORS, ValueError, KeyError) as exc:
         # DataError and UsageError name the file/argument; ValueError and KeyError are the

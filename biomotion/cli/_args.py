@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -26,14 +27,38 @@ class UsageError(ValueError):
     """Arguments that cannot work together (named in the message); exit status 2."""
 
 
+#: A number as the command line accepts it: ASCII digits, an optional sign, decimal point
+#: and exponent; no underscores (Python's ``int("4_0")`` is 40) and no other scripts' digits
+#: (``int("\u0664")`` is 4).
+_DECIMAL = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
+_INTEGER = re.compile(r"[+-]?[0-9]+")
+_NOT_FINITE = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infinity",
+               "-infinity"}
+
+
 def _float(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(x):
+    stripped = text.strip()  # str.strip also drops separators (U+001C-001F) float() keeps
+    if stripped.lower() in _NOT_FINITE:
+        raise argparse.ArgumentTypeError(f"{text!r}; expected a finite number")
+    if not _DECIMAL.fullmatch(stripped):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a number; expected ASCII digits with an optional sign, decimal "
+            "point and exponent (e.g. 1.75 or 1e3; no underscores)")
+    x = float(stripped)
+    if not math.isfinite(x):  # 1e999
         raise argparse.ArgumentTypeError(f"{text!r}; expected a finite number")
     return x
+
+
+def _int(text: str) -> int:
+    if not _INTEGER.fullmatch(text.strip()):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a whole number; expected ASCII digits with an optional sign "
+            "(e.g. 40; no underscores, no decimal point)")
+    if len(text.strip()) > 30:  # beyond every bound (and Python's 4300-digit limit)
+        raise argparse.ArgumentTypeError(f"{text[:12]}... has {len(text.strip())} digits; "
+                                         "expected a number inside its bound")
+    return int(text.strip())
 
 
 def bounded(limit: str, *, integer: bool = True, low: float | None = None):
@@ -43,13 +68,7 @@ def bounded(limit: str, *, integer: bool = True, low: float | None = None):
     low = floor if low is None else low
 
     def parse(text: str):
-        if integer:
-            try:
-                x = int(text)
-            except ValueError:
-                raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-        else:
-            x = _float(text)
+        x = _int(text) if integer else _float(text)
         if not low <= x <= high:
             raise argparse.ArgumentTypeError(
                 f"{text} is outside {low:g}-{high:g} {unit}".rstrip()
@@ -73,6 +92,28 @@ def body(column: str):
     return parse
 
 
+def body_range(column: str, *, single: bool = True, ordered: bool = True):
+    """An argparse type: ``LOW:HIGH`` of plausible ``column`` values (see :func:`body`), or
+    one value (when ``single``) returned as a float; a range is a tuple ``(low, high)``
+    (``FROM:TO`` in either order unless ``ordered``)."""
+    one = body(column)
+
+    def parse(text: str):
+        parts = str(text).split(":")
+        if len(parts) == 1 and single:
+            return one(parts[0])
+        if len(parts) != 2:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}; expected LOW:HIGH (e.g. 3:4.5)" + (" or one value" if single else ""))
+        low, high = one(parts[0]), one(parts[1])
+        if ordered and low > high:
+            raise argparse.ArgumentTypeError(f"{text}; expected LOW:HIGH with LOW <= HIGH")
+        return (low, high)
+
+    parse.__name__ = f"{column} range"
+    return parse
+
+
 def fraction(text: str) -> float:
     """An argparse type: a number in (0, 1)."""
     x = _float(text)
@@ -87,11 +128,8 @@ def length_unit(text: str):
 
     if text in LENGTH_UNITS:
         return text
-    try:
-        x = float(text)
-    except ValueError:
-        x = math.nan
-    if not (math.isfinite(x) and 1e-4 <= x <= 10):
+    x = float(text) if _DECIMAL.fullmatch(text.strip()) else math.nan
+    if not 1e-4 <= x <= 10:
         raise argparse.ArgumentTypeError(
             f"{text!r}; expected one of {', '.join(sorted(LENGTH_UNITS))} or metres per unit "
             "(0.0001-10)")
@@ -132,6 +170,49 @@ def _same(a: Path, b: Path) -> bool:
         return False
 
 
+def _inside(path: Path, folder: Path) -> bool:
+    try:
+        return path.resolve().is_relative_to(folder.resolve())
+    except (OSError, ValueError, RuntimeError):
+        return False
+
+
+def _header(path: Path) -> list[str]:
+    """The header cells of a (possibly gzipped) CSV table; [] when it cannot be read."""
+    import csv  # noqa: PLC0415
+    import gzip  # noqa: PLC0415
+
+    try:
+        opener = gzip.open if path.suffix.lower() == ".gz" else open
+        with opener(path, "rt", encoding="utf-8-sig", errors="replace", newline="") as fh:
+            first = fh.readline(1 << 20)
+        return [c.strip() for c in next(csv.reader([first]), [])]
+    except (OSError, EOFError, csv.Error):
+        return []
+
+
+def _expand(what: str, path: Path) -> list[tuple[str, Path, bool]]:
+    """``(what, path, is_folder)`` of an input and of what it names: a cohort table's
+    trials and static trials; a bundled cohort's name stands for its data folder."""
+    from ..datasets._registry import COHORT_NAMES, _location  # noqa: PLC0415
+    from ..io._cohort import read_cohort  # noqa: PLC0415
+
+    if not path.is_file():
+        return [(f"the data folder of the bundled cohort {str(path)!r}",
+                 _location(str(path)), True)] if str(path) in COHORT_NAMES else []
+    found = [(what, path, False)]
+    header = _header(path)
+    if "file" not in header or any("@" in c for c in header):
+        return found  # an observations table (or no cohort: its reader says so)
+    cohort = read_cohort(path)
+    for i in range(len(cohort)):
+        for column, trial in (("file", cohort.path(i)), ("static_file", cohort.static_path(i))):
+            if trial is not None:
+                found.append((f"{column} {cohort.meta[column].iloc[i]!r} of {what}", trial,
+                              False))
+    return found
+
+
 def check_outputs(outputs: list[tuple[str, Path]], inputs: list[tuple[str, Path]],
                   *, folder: bool = False) -> None:
     """Refuse outputs that would overwrite an input or each other, or cannot be written.
@@ -141,28 +222,63 @@ def check_outputs(outputs: list[tuple[str, Path]], inputs: list[tuple[str, Path]
     outputs : list of (option, path)
         E.g. ``[("-o", Path("cycles.csv")), ("--report", ...)]``.
     inputs : list of (what, path)
-        Files the command reads (e.g. ``("the cohort table", Path("c.csv"))``).
+        What the command reads (e.g. ``("the cohort table", Path("c.csv"))``).  A
+        cohort table stands for itself and every trial (and static trial) it
+        names; the name of a bundled cohort (``Path("hamner2013")``) for its
+        data folder, inside which no output may go.  Paths are compared after
+        resolving symbolic links (and as the same file, for hard links).
     folder : bool
-        The outputs are folders to create (``simulate -o``).
+        The outputs are folders to create (``simulate -o``): none may hold an input.
 
     Raises
     ------
     UsageError
         Naming the option, the path and what to do instead.
     """
+    from ..core._atomic import write_target  # noqa: PLC0415
+
+    expanded = [found for what, path in inputs for found in _expand(what, Path(path))]
     for k, (flag, out) in enumerate(outputs):
-        for what, inp in inputs:
-            if _same(out, inp):
+        for what, inp, data_folder in expanded:
+            if data_folder:
+                if _inside(out, inp):
+                    raise UsageError(f"{flag} {out}: inside {what}; an output never goes "
+                                     "there: choose a folder of your own")
+            elif _same(out, inp):
                 raise UsageError(f"{flag} {out}: that is {what}; an output never overwrites an "
-                                 "input: choose another file")
+                                 f"input: choose another {'folder' if folder else 'file'}")
+            elif folder and _inside(inp, out):
+                raise UsageError(f"{flag} {out}: that holds {what}; an output never replaces "
+                                 "an input: choose another folder")
         for other_flag, other in outputs[:k]:
             if _same(out, other):
                 raise UsageError(f"{flag} {out}: the same file as {other_flag}; give two "
                                  "different files")
+        if not folder:
+            try:  # a folder, device, pipe or dangling link is refused; a link is its target
+                out = write_target(out)
+            except OSError as exc:
+                raise UsageError(f"{flag} {exc}") from None
         parent = out.parent if str(out.parent) else Path(".")
         if not parent.is_dir():
             raise UsageError(f"{flag} {out}: folder {parent} does not exist; create it first")
         if not os.access(parent, os.W_OK | os.X_OK):
             raise UsageError(f"{flag} {out}: folder {parent} is not writable")
-        if not folder and out.is_dir():
-            raise UsageError(f"{flag} {out}: is a folder; expected a file name")
+
+
+def check_body(args) -> None:
+    """A BMI or body mass derived from ``--height`` and ``--weight`` or ``--bmi`` must be as
+    plausible as one typed (docs/security.md): 0.5 m and 300 kg is a BMI of 1200."""
+    height = getattr(args, "height", None)
+    if height is None:
+        return
+    for flag, value, column, derived, unit in (
+            ("--weight", getattr(args, "weight", None), "bmi", "a BMI", "kg/m^2"),
+            ("--bmi", getattr(args, "bmi", None), "weight_kg", "a body mass", "kg")):
+        if value is None:
+            continue
+        x = value / height ** 2 if column == "bmi" else value * height ** 2
+        why = value_problem(column, x)
+        if why:
+            raise UsageError(f"--height {height:g} with {flag} {value:g} gives {derived} of "
+                             f"{x:.4g} {unit}; expected {why}: check both values")

@@ -10,6 +10,20 @@ __all__: list[str] = []
 
 #: Entries biomotion writes in its cache: ``<version>-<12 hex digits of the code hash>``.
 _ENTRY = re.compile(r"^\d[\w.+]*-[0-9a-f]{12}$")
+#: What an entry holds (datasets/_registry.py): the simulated lab, the observations, and the
+#: temporary folders of a simulation under way (``.simulated-lab.tmp-*``, ``...old-*``).
+_CONTENTS = re.compile(r"^(simulated-lab|observations|\.simulated-lab\.(tmp|old)-\w+)$")
+
+
+def _ours(entry: Path) -> bool:
+    """An entry biomotion wrote: its name, and only what biomotion puts in one (so a folder
+    of the user's that happens to match the name is never removed)."""
+    if not (entry.is_dir() and not entry.is_symlink() and _ENTRY.match(entry.name)):
+        return False
+    try:
+        return all(_CONTENTS.match(p.name) for p in entry.iterdir())
+    except OSError:
+        return False
 
 
 def register(subparsers) -> None:
@@ -39,8 +53,7 @@ def _run(args) -> int:
     from ..datasets._registry import _cache_key  # noqa: PLC0415
 
     folder = cache_dir()
-    entries = sorted(p for p in folder.iterdir() if p.is_dir() and not p.is_symlink()
-                     and _ENTRY.match(p.name)) if folder.is_dir() else []
+    entries = sorted(p for p in folder.iterdir() if _ours(p)) if folder.is_dir() else []
     current = _cache_key()
     print(f"cache: {folder}" + ("" if folder.is_dir() else " (not created yet)"))
     total = 0

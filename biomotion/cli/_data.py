@@ -108,6 +108,22 @@ def _read_trial(path: Path, height_m: float | None = None, length_unit="cm"):
                     "tables have no foot strikes to find)", str(path))
 
 
+#: Below this a --speed is no running speed (a brisk walk is about 1.5 m/s).
+_SLOWEST_RUN_M_S = 0.5
+
+
+def _unused_options(args, motion) -> None:
+    """Warn, by name, about an option this trial cannot use (it would be ignored silently)."""
+    import warnings
+
+    ext = args.trial_file.suffix.lower()
+    if args.height is not None and ext == ".bvh" and motion.skeleton is not None:
+        warnings.warn(f"--height {args.height:g} is not used: the BVH file has its own "
+                      f"skeleton ({motion.skeleton.height:.2f} m tall)")
+    if ext == ".mot" and args.length_unit != "cm":
+        warnings.warn(f"--length-unit {args.length_unit} is not used: a .mot file is in metres")
+
+
 def _strides(args) -> int:
     import warnings
 
@@ -119,10 +135,18 @@ def _strides(args) -> int:
     if height is None and motion.skeleton is None:
         warnings.warn("no --height given and the file has no skeleton: using 1.75 m")
         height = 1.75
+    _unused_options(args, motion)
     motion, heading = align_heading(motion)
     a = analyse_strides(motion, height_m=height, speed_m_s=args.speed,
                         speed_tolerance=args.tolerance, method=args.method,
                         stride_choice=args.stride)
+    if args.speed is not None and not a.treadmill:
+        warnings.warn(f"--speed {args.speed:g} is not used: this trial is overground (its "
+                      f"root travels), so its speed is measured ({a.steady_speed_m_s:.2f} m/s); "
+                      "--speed is a treadmill's belt speed")
+    elif args.speed is not None and args.speed < _SLOWEST_RUN_M_S:
+        warnings.warn(f"--speed {args.speed:g} m/s is slower than any running (below "
+                      f"{_SLOWEST_RUN_M_S:g} m/s); is it in the right unit?")
     if args.json:
         # every number at full precision (shortest round-trip repr), NaN as null
         s = a.strikes
@@ -149,12 +173,8 @@ def _cycles(args) -> int:
 
     report_path = args.report or args.output.with_name(args.output.stem + "_report.csv")
     cohort = read_cohort_args(args.cohort, args)
-    inputs = [("the cohort table", args.cohort)]
-    for i in range(len(cohort)):
-        for col, path in (("file", cohort.path(i)), ("static_file", cohort.static_path(i))):
-            if path is not None:
-                inputs.append((f"the cohort's {col} {cohort.meta[col].iloc[i]!r}", path))
-    check_outputs([("-o", args.output), ("--report", report_path)], inputs)
+    check_outputs([("-o", args.output), ("--report", report_path)],
+                  [("the cohort table", args.cohort)])  # and its trials
     obs, report = extract_observations(cohort, n_samples=args.samples,
                                        speed_tolerance=args.tolerance, stride_choice=args.stride,
                                        progress=progress(args, "trial"))

@@ -8,23 +8,23 @@ from pathlib import Path
 
 from ..core._errors import DataError
 from ..core._motion import Observations
-from ._args import UsageError, add_progress, body, bounded, check_outputs, fraction, progress
+from ._args import (UsageError, add_progress, body, body_range, bounded, check_outputs, fraction,
+                    progress)
 from ._data import add_cohort_options, add_stride_option
 
 __all__: list[str] = []
-
-_SEXES = {"M": "M", "MALE": "M", "MAN": "M", "F": "F", "FEMALE": "F", "WOMAN": "F"}
 
 
 def register(subparsers) -> None:
     """Add ``fit``, ``generate`` and ``validate`` to the CLI parser."""
     fit = subparsers.add_parser(
-        "fit", help="fit the generator to a cohort (default: the mixed model, the best under "
-        "leave-one-runner-out; --preset paper for the paper's method)",
+        "fit", help="fit the generator to a cohort (default: the mixed model; --preset paper "
+        "for the paper's method)",
         description="Fit the bio-motion generator to a cohort CSV (or to an observations "
         "table written by 'biomotion cycles', or a bundled cohort name) and save it. The "
-        "default preset 'mixed' is the model that predicts runners it never saw best "
-        "(docs/validation.md); '--preset paper' is the paper's method exactly.")
+        "default preset 'mixed' predicts runners it never saw better than the paper's method "
+        "and indistinguishably from the strongest simple baselines (docs/validation.md, with "
+        "the intervals); '--preset paper' is the paper's method exactly.")
     fit.add_argument("cohort", metavar="COHORT.csv")
     fit.add_argument("-o", "--output", required=True, metavar="MODEL", type=Path,
                      help="where to save the fitted generator")
@@ -46,9 +46,18 @@ def register(subparsers) -> None:
     mass = gen.add_mutually_exclusive_group(required=True)
     mass.add_argument("--weight", type=body("weight_kg"), help="kg")
     mass.add_argument("--bmi", type=body("bmi"), help="kg/m^2 (instead of --weight)")
-    gen.add_argument("--speed", type=body("speed_m_s"), required=True, help="m/s")
+    gen.add_argument("--speed", type=body_range("speed_m_s", ordered=False), required=True,
+                     help="m/s; FROM:TO (e.g. 3:4.5) writes a runner who changes speed, "
+                     "--cycles cycles from FROM to TO in one BVH")
     gen.add_argument("--cycles", type=bounded("cycles"), default=4,
-                     help="looped cycles (default 4)")
+                     help="looped cycles, or the cycles of a speed ramp (default 4)")
+    gen.add_argument("--sample", type=bounded("seed"), metavar="SEED",
+                     help="a sampled individual instead of the average runner: a plausible "
+                     "new runner with their own style, the same person for the same SEED "
+                     "(docs/model.md)")
+    gen.add_argument("--individual", type=bounded("seed"), default=0, metavar="I",
+                     help="with --sample: which individual of that seed (default 0; 'biomotion "
+                     "crowd' lists each runner's)")
     gen.add_argument("--fps", type=bounded("fps", integer=False), default=120.0,
                      help="frame rate (default 120)")
     gen.add_argument("--format", choices=("bvh", "csv"),
@@ -65,9 +74,11 @@ def register(subparsers) -> None:
         "every model beside the baselines",
         description="Refit the generator without each held-out runner (loso, the default "
         "and headline) or observation (loo), or fit on COHORT and test on --holdout; score "
-        "the generator (--preset), every other preset (--compare) and three baselines (grand "
-        "mean cycle, least squares on speed only, least squares on all inputs) on the same "
-        "folds, per joint group, with the prediction band's coverage.")
+        "the generator (--preset), every other preset (--compare) and the baselines (the mean "
+        "cycle; least squares on speed, with its square, also on symmetrised strides; the "
+        "nearest speeds; a ridge on every input; the unpenalised fit on every input) on the "
+        "same folds: RMSE first, per joint group, each comparison with a bootstrap interval "
+        "over runners, and the prediction bands' coverage.")
     val.add_argument("cohort", metavar="COHORT.csv",
                      help="cohort CSV, observations table, or a bundled cohort name")
     val.add_argument("--protocol", choices=("loso", "loo"), default="loso",
@@ -99,9 +110,9 @@ def _model_options(parser) -> None:
 
     parser.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET,
                         help="named set of the model's statistical choices: 'mixed' (the "
-                             "default) predicts new runners best, 'paper' is the paper's "
-                             "method exactly (docs/model.md); the options below override it "
-                             f"(default: {DEFAULT_PRESET})")
+                             "default; docs/validation.md compares it with the baselines), "
+                             "'paper' is the paper's method exactly (docs/model.md); the "
+                             f"options below override it (default: {DEFAULT_PRESET})")
     parser.add_argument("--pa-iterations", type=bounded("pa_iterations"),
                         help="parallel-analysis iterations (default: the preset's, 1000)")
     parser.add_argument("--alpha", type=fraction,
@@ -194,21 +205,23 @@ def _fit(args) -> int:
     from ..model._generator import BioMotionGenerator
     from ..model._persistence import save_generator
 
-    inputs = [("the cohort table", Path(args.cohort))] if Path(args.cohort).is_file() else []
+    inputs = [("the cohort table", Path(args.cohort)),  # with its trials (check_outputs)
+              *[(f"the --pool-with table {p}", Path(p)) for p in args.pool_with]]
     check_outputs([("-o", args.output)], inputs)
     params = _generator_params(args)
-    if args.pool_with and params.get("regression") != "mixed":  # before any data is read
+    from ..model._regressions import step5_class
+
+    step5 = step5_class(params)
+    if args.pool_with and not step5.pools:  # before any data is read
         raise UsageError("--pool-with needs the mixed model (--preset mixed, the default): "
                          "the paper's PLS cannot honour each cohort's variables")
     obs = read_observations(args.cohort, args)
     data = _pooled(args, obs)
     show = progress(args, "fit")
     if show is not None:
-        step5 = ("the mixed model" if params.get("regression") == "mixed"
-                 else "PLS, gender model")
         print(f"fitting: PCA, parallel analysis ({params.get('pa_iterations', 1000)} "
-              f"iterations), {step5} on {len(data.meta)} observations...", file=sys.stderr,
-              flush=True)
+              f"iterations), step 5 ({step5.label}) on {len(data.meta)} observations...",
+              file=sys.stderr, flush=True)
     with _about(args.cohort, "fit the generator to this cohort"):
         gen = BioMotionGenerator(**params).fit(data)
     save_generator(gen, args.output)
@@ -247,22 +260,35 @@ def _pooled(args, obs):
 
 
 def _sex(value: str) -> str:
-    sex = _SEXES.get(str(value).strip().upper())
+    from ..core._design import SEX_SPELLINGS
+
+    sex = SEX_SPELLINGS.get(str(value).strip().lower())
     if sex is None:
-        raise UsageError(f"--sex {value!r}; expected M or F (also male/female, man/woman)")
+        raise UsageError(f"--sex {value!r}; expected M or F (also male/female, man/woman, "
+                         "any case)")
     return sex
 
 
 def _generate(args) -> int:
-    import math
     import warnings
+
+    import numpy as np
 
     from ..core._limits import MAX_FRAMES, MAX_STRIDE_S, MIN_STRIDE_S
     from ..core._skeleton import N_VARIABLES, VARIABLES
     from ..model._persistence import load_generator
+    from ..model._style import Style
 
     sex = None if args.sex is None else _sex(args.sex)
     fmt = args.format or ("csv" if str(args.output).lower().endswith(".csv") else "bvh")
+    ramp = isinstance(args.speed, tuple)
+    if ramp and fmt == "csv":
+        raise UsageError(f"--speed {args.speed[0]:g}:{args.speed[1]:g} writes a runner who "
+                         "changes speed, a motion: give a .bvh output (a CSV holds one cycle: "
+                         "give one --speed)")
+    if args.sample is None and args.individual:
+        raise UsageError(f"--individual {args.individual} needs --sample SEED")
+    style = None if args.sample is None else Style(args.sample, args.individual)
     check_outputs([("-o", args.output)], [("the --model file", args.model)])
     gen = load_generator(args.model)
     if args.cohort is not None and args.cohort not in gen.cohorts_:
@@ -273,21 +299,30 @@ def _generate(args) -> int:
         if value is None and factor in gen.factors_:
             raise ValueError(f"{flag} is missing; this model uses the {factor} factor: give "
                              f"{flag} ({what})")
-    cycle = gen.cycle(age=args.age, sex=sex, height_m=args.height, speed_m_s=args.speed,
-                      weight_kg=args.weight, bmi=args.bmi, cohort=args.cohort)
+    speeds = np.linspace(*args.speed, args.cycles) if ramp else [args.speed]
+    cycles = [gen.cycle(age=args.age, sex=sex, height_m=args.height, speed_m_s=float(speed),
+                        weight_kg=args.weight, bmi=args.bmi, cohort=args.cohort, style=style)
+              for speed in speeds]
+    for cycle in cycles:
+        stride = cycle.stride_duration_s
+        if not MIN_STRIDE_S <= stride <= MAX_STRIDE_S:
+            raise DataError(f"the model predicts a stride of {stride:.3g} s for these inputs "
+                            f"(speed {cycle.inputs['speed_m_s']:g} m/s); expected "
+                            f"{MIN_STRIDE_S:g}-{MAX_STRIDE_S:g} s (are the inputs far outside "
+                            "the model's training range?)", args.model)
+    cycle = cycles[0]
     stride = cycle.stride_duration_s
-    if not MIN_STRIDE_S <= stride <= MAX_STRIDE_S:
-        raise DataError(f"the model predicts a stride of {stride:.3g} s for these inputs; "
-                        f"expected {MIN_STRIDE_S:g}-{MAX_STRIDE_S:g} s (are the inputs far "
-                        "outside the model's training range?)", args.model)
+    who = "" if style is None else f" a sampled individual ({style}),"
     if fmt == "csv":
         cycle.to_csv(args.output)
         band = ("" if cycle.band is None else
-                f", with its {100 * cycle.band_level:g} % prediction band (_lower/_upper columns)")
-        print(f"wrote {args.output}: one cycle, {cycle.values.shape[0]} samples x "
+                f", with its {100 * cycle.band_level:g} % prediction bands "
+                "(_pointwise_lower/upper and _wholecurve_lower/upper columns)")
+        print(f"wrote {args.output}:{who} one cycle, {cycle.values.shape[0]} samples x "
               f"{cycle.values.shape[1]} variables, stride {stride:.3f} s{band}")
         return 0
-    frames = math.ceil(args.cycles * stride * args.fps)
+    frames = (int(round(sum(c.stride_duration_s for c in cycles) * args.fps)) if ramp
+              else cycle.n_frames(args.cycles, args.fps))  # the count the file holds
     if frames > MAX_FRAMES:
         raise UsageError(f"--cycles {args.cycles} at --fps {args.fps:g} makes {frames} frames "
                          f"(stride {stride:.3f} s); at most {MAX_FRAMES} (docs/security.md): "
@@ -299,8 +334,17 @@ def _generate(args) -> int:
                       f"({', '.join(moving[:4])}{', ...' if n_obs > 4 else ''}): the other "
                       f"{N_VARIABLES - n_obs} BVH channels hold the rest pose (the root still "
                       "moves forward at --speed)")
+    if ramp:
+        from ..io._bvh import write_bvh
+        from ..model._ramp import stitch_cycles
+
+        write_bvh(stitch_cycles(cycles, fps=args.fps), args.output)
+        print(f"wrote {args.output}:{who} {args.cycles} cycles from {args.speed[0]:g} to "
+              f"{args.speed[1]:g} m/s at {args.fps:g} fps, stride "
+              f"{cycles[0].stride_duration_s:.3f} to {cycles[-1].stride_duration_s:.3f} s")
+        return 0
     cycle.to_bvh(args.output, n_cycles=args.cycles, fps=args.fps)
-    print(f"wrote {args.output}: {args.cycles} cycles at {args.fps:g} fps, "
+    print(f"wrote {args.output}:{who} {args.cycles} cycles at {args.fps:g} fps, "
           f"stride {stride:.3f} s")
     return 0
 
@@ -310,7 +354,8 @@ def _validate(args) -> int:
 
     if args.progress is None and args.json:
         args.progress = False  # machine-readable output: no progress unless asked
-    from ..model._presets import PRESETS
+    from ..model._presets import PRESETS, preset_params
+    from ..model._regressions import step5_class
 
     # the arguments first: a typo is reported before steps 1-3 run on any trial
     compare = list(PRESETS) if args.compare is None else list(dict.fromkeys(args.compare))
@@ -320,7 +365,8 @@ def _validate(args) -> int:
                          f"{', '.join(sorted(PRESETS))}")
     compare = [p for p in compare if p != args.preset]
     params = _generator_params(args)
-    if args.pool_with and params.get("regression") != "mixed" and "mixed" not in compare:
+    if args.pool_with and not any(step5_class(p).pools
+                                  for p in (params, *map(preset_params, compare))):
         raise UsageError("--pool-with needs the mixed model (--preset mixed, the default, or "
                          "--compare mixed)")
     obs = read_observations(args.cohort, args)

@@ -58,8 +58,14 @@ def _text(path: Path, what: str) -> str:
                         "as text", src)
     try:
         return raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        return raw.decode("latin-1")  # spreadsheets on Windows still save cp1252/latin-1
+    except UnicodeDecodeError as exc:
+        # Latin-1 / Windows-1252 would decode anything, right or wrong: refuse and say where
+        line = raw.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise DataError(f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at byte {column} of the "
+                        "line: a name saved as Latin-1 or Windows-1252?); expected a UTF-8 "
+                        f"{what}: save it as 'CSV UTF-8' (or re-encode it as UTF-8)", src,
+                        f"line {line}") from None
 
 
 def read_table(path, *, sep: str = ",", what: str = "table",
@@ -154,20 +160,39 @@ def _escape(value):
     return value
 
 
+def _text_like(dtype) -> bool:
+    # object (mixed), pandas' string dtypes and categorical columns can hold text
+    return (dtype == object or pd.api.types.is_string_dtype(dtype)
+            or isinstance(dtype, pd.CategoricalDtype))
+
+
+def _escape_index(index: pd.Index) -> pd.Index:
+    """An index (or columns) with text labels, level by level, and its names escaped."""
+    if isinstance(index, pd.MultiIndex):
+        levels = [_escape_index(index.get_level_values(k)) for k in range(index.nlevels)]
+        return pd.MultiIndex.from_arrays(levels, names=[_escape(n) for n in index.names])
+    if _text_like(index.dtype):
+        return pd.Index([_escape(v) for v in index], name=_escape(index.name), dtype=object)
+    return index.rename(_escape(index.name))
+
+
 def escape_formulas(df: pd.DataFrame) -> pd.DataFrame:
-    """A copy whose text cells and column names cannot run as spreadsheet formulas.
+    """A copy whose text cannot run as spreadsheet formulas: every text cell (object,
+    string and categorical columns), the column names, the index labels and the
+    index and column names, level by level for a MultiIndex.
 
     Text beginning (after spaces) with one of :data:`FORMULA_PREFIXES` gets a
     leading ``'``; numbers are left alone (a negative number is a number, not
     a formula).
     """
     out = df.copy()
-    for col in out.columns:
-        if out[col].dtype == object or pd.api.types.is_string_dtype(out[col].dtype):
-            out[col] = out[col].map(_escape)
-    out.columns = [_escape(c) for c in out.columns]
-    if out.index.dtype == object:
-        out.index = out.index.map(_escape)
+    for k in range(out.shape[1]):
+        column = out.iloc[:, k]
+        if _text_like(column.dtype):
+            # as object: escaping a categorical's labels could merge two of them
+            out.isetitem(k, column.astype(object).map(_escape))
+    out.columns = _escape_index(out.columns)
+    out.index = _escape_index(out.index)
     return out
 
 

@@ -28,9 +28,16 @@ MAX_PA_ITERATIONS = 20_000
 MAX_RUNNERS = 200
 #: Random seeds (numpy accepts any non-negative integer; 32 bits is plenty).
 MAX_SEED = 2**32 - 1
+#: Sampled individuals of one ``BioMotionGenerator.sample`` call (10,000 cycles of 50 x 72:
+#: 288 MB).
+MAX_INDIVIDUALS = 10_000
+#: Runners of one crowd written by ``biomotion crowd`` (one BVH file each).
+MAX_CROWD = 1000
 #: Principal components and observations a model file may declare.
 MAX_COMPONENTS = 2000
 MAX_OBSERVATIONS = 1_000_000
+#: Cohorts a pooled model may hold.
+MAX_COHORTS = 16
 #: Bytes of all the arrays of a model file, from their headers (before reading).
 MAX_MODEL_BYTES = 1 << 30
 #: Characters of a model file's JSON metadata.
@@ -53,8 +60,12 @@ LIMITS: dict[str, tuple[float, float, str, str]] = {
                       "parallel-analysis iterations (fit/validate --pa-iterations)"),
     "runners": (1, MAX_RUNNERS, "runners", "runners of a simulated lab (simulate --runners)"),
     "seed": (0, MAX_SEED, "", "random seed (--seed)"),
+    "individuals": (1, MAX_INDIVIDUALS, "individuals",
+                    "sampled individuals of one call (gen.sample n=)"),
+    "crowd": (1, MAX_CROWD, "runners", "runners of a crowd (crowd --n)"),
     "components": (0, MAX_COMPONENTS, "PCs", "principal components a model file declares"),
     "observations": (1, MAX_OBSERVATIONS, "observations", "observations a model file declares"),
+    "cohorts": (1, MAX_COHORTS, "cohorts", "cohorts a pooled model file declares"),
     "model_bytes": (0, MAX_MODEL_BYTES, "bytes", "arrays of a model file, from their npz headers"),
     "meta_chars": (0, MAX_META_CHARS, "characters", "a model file's JSON metadata"),
     "table_bytes": (0, MAX_TABLE_BYTES, "bytes", "one CSV/text table read"),

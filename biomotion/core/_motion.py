@@ -12,7 +12,11 @@ from ._errors import DataError
 from ._limits import MAX_ABS_VALUE
 from ._skeleton import N_VARIABLES, VARIABLES, Skeleton
 
-__all__ = ["Motion", "Observations", "META_COLUMNS", "CONTACT_COLUMNS", "sample_columns"]
+__all__ = ["Motion", "Observations", "META_COLUMNS", "CONTACT_COLUMNS", "sample_columns",
+           "MIN_TRAVEL_SPEED"]
+
+#: Root travel speed (m/s) below which a trial is taken as treadmill running.
+MIN_TRAVEL_SPEED = 0.3
 
 #: Metadata columns of every observation, in order.
 META_COLUMNS: tuple[str, ...] = (
@@ -130,6 +134,19 @@ class Motion:
     def times(self) -> np.ndarray:
         """Time of each frame (s), shape (n_frames,), from :attr:`start_time`."""
         return self.start_time + np.arange(self.n_frames) * self.frame_time
+
+    def travel_velocity(self) -> np.ndarray:
+        """The root's least-squares horizontal velocity (m/s), ``(vx, vz)``; zero for one frame.
+
+        Overground running travels (see :data:`MIN_TRAVEL_SPEED`); treadmill running does not.
+        """
+        if self.n_frames < 2:
+            return np.zeros(2)
+        return np.polyfit(self.times, self.values[:, [0, 2]], 1)[0]
+
+    def is_overground(self) -> bool:
+        """Whether the root travels at :data:`MIN_TRAVEL_SPEED` or more (else a treadmill)."""
+        return bool(np.hypot(*self.travel_velocity()) >= MIN_TRAVEL_SPEED)
 
     def frame_at(self, t) -> np.ndarray:
         """Fractional frame index of time(s) ``t`` (s, the motion's time base)."""

@@ -15,12 +15,13 @@ from ._csv import numbers
 from ._errors import CohortError, DataError, Problem
 from ._limits import MAX_ABS_VALUE, MAX_SAMPLES, MIN_SAMPLES
 from ._body_values import value_problem
+from ._design import SEX_EXPECTED, sex_label
+from ._table_checks import identity_problems, subject_problems
 from ._motion import CONTACT_COLUMNS
 from ._skeleton import N_VARIABLES, VARIABLES
 
 __all__: list[str] = []
 
-_SEX = {"m": "M", "male": "M", "man": "M", "f": "F", "female": "F", "woman": "F"}
 #: Metadata that may be unknown (NaN): age (some data sets), stride duration and
 #: contact phases (time-normalised tables).
 _MAY_BE_EMPTY = ("age", "stride_duration_s", *CONTACT_COLUMNS)
@@ -73,42 +74,43 @@ def _numbers(df: pd.DataFrame, cols: list[str], source: str, line) -> np.ndarray
 
 
 def _check_meta(meta: pd.DataFrame, source: str, line) -> pd.DataFrame:
-    problems: list[Problem] = []
+    """The metadata columns checked: identity and one description per subject
+    (:mod:`biomotion.core._table_checks`, shared with the cohort table), sex, numbers."""
     out = meta.copy()
-    for col in ("subject", "trial"):
-        cells = []
-        for i, v in enumerate(meta[col]):
-            if pd.isna(v) or not str(v).strip():
-                problems.append(Problem(line(i), col, "", f"a non-empty {col}"))
-            cells.append("" if pd.isna(v) else str(v).strip())
-        out[col] = cells
+    out["subject"], out["trial"], problems = identity_problems(meta["subject"], meta["trial"],
+                                                               line)
     sexes = []
     for i, v in enumerate(meta["sex"]):
-        if pd.isna(v) or not str(v).strip():
-            sexes.append(np.nan)  # unknown (e.g. BMC-RIC's RIC runners)
-        elif str(v).strip().lower() in _SEX:
-            sexes.append(_SEX[str(v).strip().lower()])
-        else:
-            problems.append(Problem(line(i), "sex", v, "'M' or 'F' (or empty when unknown)"))
-            sexes.append(np.nan)
+        try:
+            label = sex_label(v)  # None: unknown (e.g. BMC-RIC's RIC runners)
+        except ValueError:
+            problems.append(Problem(line(i), "sex", v, f"{SEX_EXPECTED} (or empty when unknown)"))
+            label = None
+        sexes.append(np.nan if label is None else label)
     out["sex"] = pd.Series(sexes, index=meta.index, dtype=object)
     for col in _NUMBERS + tuple(c for c in CONTACT_COLUMNS if c in meta.columns):
-        x = pd.to_numeric(meta[col], errors="coerce").to_numpy(dtype=float)
-        for i, v in enumerate(meta[col]):
-            blank = pd.isna(v) or (isinstance(v, str) and not v.strip())
-            if blank:
-                if col not in _MAY_BE_EMPTY:
-                    problems.append(Problem(line(i), col, "", f"a number ({col})"))
-            elif not np.isfinite(x[i]):
-                problems.append(Problem(line(i), col, v, "a finite number"))
-            else:
-                why = value_problem(col, x[i])
-                if why:
-                    problems.append(Problem(line(i), col, v, why))
-        out[col] = x
+        found, out[col] = _number_column(meta[col], col, line)
+        problems += found
+    problems += subject_problems(out, line)
     if problems:
         raise CohortError(problems, f"{source} (rows are file lines)" if source else "")
     return out
+
+
+def _number_column(cells: pd.Series, col: str, line) -> tuple[list[Problem], np.ndarray]:
+    """Problems of a number column, and its values (NaN where empty or reported)."""
+    x = pd.to_numeric(cells, errors="coerce").to_numpy(dtype=float, copy=True)
+    problems = []
+    for i, v in enumerate(cells):
+        blank = pd.isna(v) or (isinstance(v, str) and not v.strip())
+        if blank:
+            why = None if col in _MAY_BE_EMPTY else f"a number ({col})"
+        else:
+            why = "a finite number" if not np.isfinite(x[i]) else value_problem(col, x[i])
+        if why:
+            problems.append(Problem(line(i), col, "" if blank else v, why))
+            x[i] = np.nan
+    return problems, x
 
 
 def check_observation_frame(df: pd.DataFrame, source: str = "", lines=None

@@ -5,7 +5,7 @@ The simulated lab (:mod:`biomotion.datasets._simulation`) draws its kinematics f
 plus between-runner and between-trial variance modes.  It is fitted once by
 ``scripts/calibrate_hamner.py`` from the treadmill trials of Hamner SR, Delp SL
 (2013), J Biomech 46(4):780-787, doi:10.1016/j.jbiomech.2012.11.024, and stored
-as derived statistics in ``biomotion/datasets/data/calibration/hamner2013.npz`` (never the raw
+as derived statistics in ``data/calibration/hamner2013.npz`` (never the raw
 files).
 
 Model, per normalised sample ``p`` (S phases) and variable ``j`` (72):
@@ -175,7 +175,7 @@ def load_cycle_model(path=None) -> CycleModel:
     Parameters
     ----------
     path : str or Path, optional
-        Default: the committed ``biomotion/datasets/data/calibration/hamner2013.npz``.
+        Default: the committed ``data/calibration/hamner2013.npz``.
 
     Raises
     ------
@@ -185,7 +185,7 @@ def load_cycle_model(path=None) -> CycleModel:
     path = Path(DEFAULT_CALIBRATION if path is None else path)
     if not path.is_file():
         raise DataError("calibration file not found; expected the file written by "
-                        "scripts/calibrate_hamner.py (biomotion/datasets/data/calibration/hamner2013.npz)", path)
+                        "scripts/calibrate_hamner.py (data/calibration/hamner2013.npz)", path)
     with np.load(path, allow_pickle=False) as data:
         if tuple(str(v) for v in data["variables"]) != VARIABLES:
             raise DataError("calibration variables differ from biomotion.VARIABLES; rerun "

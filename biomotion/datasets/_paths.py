@@ -1,4 +1,4 @@
-"""Where the data live: the package's own data folder, the shared real data, the cache."""
+"""Where the data live: the bundled data, the shared real data, the cache."""
 
 from __future__ import annotations
 
@@ -10,14 +10,20 @@ __all__ = ["cache_dir", "shared_datasets"]
 
 
 def package_data() -> Path:
-    """The data shipped inside the package (``biomotion/datasets/data``).
+    """The bundled cohorts and the calibration.
 
-    Read through :mod:`importlib.resources`, so it is found in a clone, an
-    editable install and an installed wheel alike.
+    In an installed wheel they are package data, ``biomotion/datasets/data``
+    (read through :mod:`importlib.resources`); in a clone, and so in an
+    editable install, they are the repository's top-level ``data/``, which
+    the build maps there (pyproject.toml).  The wheel's copy is recognised by
+    its ``README.md``, so a folder left behind at the old place in a clone
+    is not taken for it.
     """
-    root = files("biomotion.datasets") / "data"
-    # Installed as plain files (wheel, editable, clone): a real folder on disk.
-    return Path(str(root))
+    shipped = files("biomotion.datasets") / "data"
+    if shipped.joinpath("README.md").is_file():
+        # Installed as plain files: a real folder on disk.
+        return Path(str(shipped))
+    return Path(__file__).resolve().parents[2] / "data"
 
 
 def shared_datasets() -> Path:

@@ -6,14 +6,14 @@
   ``~/.cache/biomotion``, under a key of the package version and a hash of
   the calibration file and of the data-layer code, so a new calibration or a
   change to steps 1-3 never reuses old files.
-- ``bmc-ric``: real data (CC BY 4.0) committed under ``biomotion/datasets/data/bmc-ric``.
+- ``bmc-ric``: real data (CC BY 4.0) committed under ``data/bmc-ric``.
 - ``hamner2013``: real data read in place from ``../shared/datasets`` (its
   license is unconfirmed, so it is never copied); only when that folder exists.
 
 :func:`load_observations` also caches the output of steps 1-3 (the paper's W
 as CSV, plus the cleaning report) so an app does not rerun them at each start.
 For the default simulated lab at N = 50 those outputs, and its metadata table
-(:func:`cohort_table`), are also committed under ``biomotion/datasets/data/simulated-lab/bundle``
+(:func:`cohort_table`), are also committed under ``data/simulated-lab/bundle``
 (built by ``scripts/bundle_simulated_lab.py``, checked against a fresh run by
 the tests), so a fresh clone shows the lab's analysis at once and simulates the
 raw trials only when they are asked for.
@@ -30,11 +30,13 @@ from ..core._errors import DataError
 from ._paths import cache_dir, package_data, shared_datasets
 
 __all__ = ["list_cohorts", "load_cohort", "load_observations", "cohort_table", "cache_dir",
-           "shared_datasets", "COHORT_NAMES"]
+           "shared_datasets", "COHORT_NAMES", "data_key", "SIMULATED_LAB_BUNDLE"]
 
 _DATA = package_data()
 #: Committed outputs of the default simulated lab (see the module docstring).
 BUNDLE = _DATA / "simulated-lab" / "bundle"
+#: The committed steps 1-3 of the default simulated lab (``scripts/bundle_simulated_lab.py``).
+SIMULATED_LAB_BUNDLE = BUNDLE
 _BUNDLED_N = 50
 
 #: Names accepted by :func:`load_cohort`.
@@ -45,12 +47,12 @@ _INFO = {
         kind="simulated", runners=18, women=9, speeds="6 per runner, ~1.7-6.5 m/s",
         body="full body, 23 segments (BVH, 120 Hz)", license="MIT (generated)",
         citation="simulated; design of Baydal-Bertomeu et al. 2016, kinematics calibrated on "
-                 "Hamner & Delp 2013 (biomotion/datasets/data/simulated-lab/README.md)"),
+                 "Hamner & Delp 2013 (data/simulated-lab/README.md)"),
     "bmc-ric": dict(
         kind="real", runners=46, women=None, speeds="1 (~2.5 m/s, treadmill)",
         body="right hip, knee, ankle angles (time-normalised)", license="CC BY 4.0",
         citation="regifukuchi/BMC-RIC-running-biomechanics; Fukuchi, Fukuchi & Duarte 2017 "
-                 "PeerJ 5:e3298 (biomotion/datasets/data/bmc-ric/README.md)"),
+                 "PeerJ 5:e3298 (data/bmc-ric/README.md)"),
     "hamner2013": dict(
         kind="real", runners=8, women=0, speeds="4 (2, 3, 4, 5 m/s, treadmill)",
         body="full body OpenSim coordinates (.mot)", license="open access, text unconfirmed",
@@ -62,6 +64,13 @@ _INFO = {
 #: (or to the calibration) gives a new cache key.  Paths relative to the package.
 _DATA_CODE = ("core", "io", "steps", "datasets/_calibration.py", "datasets/_lab_plan.py",
               "datasets/_simulation.py")
+
+
+def data_key() -> str:
+    """The key of the generated data: the package version and a hash of the code that makes
+    the simulated lab's trials and the cached observations (and of the calibration); the
+    committed bundle (:data:`SIMULATED_LAB_BUNDLE`) is used only while it carries this key."""
+    return _cache_key()
 
 
 def _cache_key() -> str:

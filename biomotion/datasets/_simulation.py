@@ -5,7 +5,7 @@ and the protocol (six trials per runner at runner-specific speeds, artefacts);
 :func:`simulate_lab` synthesises every trial from the cycle model calibrated
 on Hamner & Delp (2013) (:mod:`biomotion.datasets._calibration`) and writes one BVH per
 trial, ``cohort.csv``, ``truth.json`` and a data card ``README.md``.  All
-choices and their sources are listed in ``biomotion/datasets/data/simulated-lab/README.md``.
+choices and their sources are listed in ``data/simulated-lab/README.md``.
 
 Everything is deterministic for a seed: each random draw uses its own stream
 ``default_rng([seed, purpose, runner, trial])``, so one trial does not depend
@@ -31,7 +31,8 @@ from ..io._bvh import write_bvh
 from ..steps._cleaning import ROM_LIMITS
 from ._calibration import EFFECTS, CycleModel, effect_cycle, load_cycle_model, stance_peaks
 from ..core._errors import DataError
-from ..core._ground import plant_feet
+from ..core._foot_lock import lock_feet
+from ..core._ground import _FOOT_POINTS, _runs, foot_points
 from ..core._atomic import atomic_write
 from ..core._csv import write_csv
 from ._lab_plan import CORRIDOR, TABLE1, SimulationPlan, _rng
@@ -47,6 +48,14 @@ _STANDING_S = (1.0, 1.5)
 _OFFSET_SD_DEG, _OFFSET_SHARE = 3.0, 0.35
 _HEADING_SD_DEG = 8.0
 _NOISE_DEG = 0.15
+#: The lab's bodies hold their force-plate contact with more pelvis room than a generated
+#: cycle's (its kinematics are the calibration's mean shapes on the canonical skeleton, which
+#: a short or fast runner's legs cannot sweep under the body in that time).  A wider knee
+#: band (6 deg) held the contact no longer and moved the mean ankle cycle 3.1 deg from the
+#: real runners' at 5 m/s, so the knee keeps the default band.
+_LOCK_PELVIS_ROOM_M = 0.04
+#: ... faded in over this time (s) as the runner sets off, and out as they stop.
+_LOCK_FADE_S = 0.3
 
 
 # --- one trial --------------------------------------------------------------------------------
@@ -98,6 +107,13 @@ def _inside_rom(cycles: np.ndarray, safety: float = None) -> bool:
         if x.min() < low + safety or x.max() > high - safety:
             return False
     return True
+
+
+def _within_rom(values: np.ndarray, safety: float) -> None:
+    """Clip the range-of-motion variables ``safety`` deg inside their limits, in place."""
+    for name, (low, high) in ROM_LIMITS.items():
+        j = VARIABLES.index(name)
+        np.clip(values[:, j], low + safety, high - safety, out=values[:, j])
 
 
 def _stride_scores(rng, phase: np.ndarray, sd: np.ndarray) -> np.ndarray:
@@ -181,7 +197,10 @@ def _clean_trial(model, person, trial, rng, *, seed, runner, fps, speeds):
              + (c[:, 1] + 2 * c[:, 2] * d) * (v_shape[:, None] - vc) + c[:, 3])
     cycle += np.einsum("nm,nmj->nj", _stride_scores(rng, phase, model.stride_sd), c[:, 4:])
     values = gait[:, None] * cycle
-    values[:, :3] = 0.0  # the root follows from contact (_plant)
+    # the root: the model's pelvis path (per unit height) on the corridor's progression;
+    # made ballistic in flight and consistent with the floor when the feet are locked (_lock)
+    values[:, :3] *= H
+    values[:, 0] += x
     _neck_head(values)
     noise = gaussian_filter1d(rng.standard_normal((len(t), N_VARIABLES - 3)), 4.0, axis=0)
     values[:, 3:] += _NOISE_DEG * noise / max(noise.std(), 1e-12)
@@ -207,22 +226,86 @@ def _contact(model: CycleModel, clean: dict, duty: float) -> np.ndarray:
     return np.column_stack([right | standing, left | standing])
 
 
-def _plant(values: np.ndarray, clean: dict, contact: np.ndarray):
-    """The trial's root from contact (:func:`biomotion.core._ground.plant_feet`).
+def _lock(values: np.ndarray, clean: dict, contact: np.ndarray):
+    """The trial's body: the model's pelvis path, the stance feet locked on the floor.
 
-    Returns the planted values and the contact they have (the planned one, ended at
-    the rigid foot's lift-off and extended where a foot would enter the floor).
-
-    Each stride (right touchdown to the next, and the parts before the first and after the
-    last) travels the corridor distance the speed profile gives for it, and returns to the
-    corridor's centre line.
+    The calibration's ``Pelvis.ty`` is relative to its stride mean, so the path is first
+    set on the floor (:func:`_on_floor`); each planned stance ends, at the latest, where
+    the rigid foot starts to rise (:func:`_lift_off`); then
+    :func:`biomotion.core._foot_lock.lock_feet` holds the feet at that contact.  Returns
+    the poses and the contact they have (a stance whose foot could not be held to its
+    toe-off ends earlier).
     """
-    runs = np.flatnonzero(np.diff(contact[:, 0].astype(int)) == 1) + 1  # right touchdowns
-    x = clean["x"]
-    bounds = [0, *runs, len(x) - 1]
-    spans = [(i0, i1, x[i1] - x[i0], 0.0) for i0, i1 in zip(bounds[:-1], bounds[1:])]
-    return plant_feet(values, clean["t"], contact, clean["skeleton"], spans=spans,
-                      return_contact=True)
+    skeleton = clean["skeleton"]
+    rel = values.copy()
+    rel[:, :3] = 0.0
+    transforms = skeleton.global_transforms(rel)
+    points = foot_points(skeleton, transforms)
+    lowest = np.column_stack([np.min([points[f"{side}{p}"][:, 1] for p in _FOOT_POINTS], axis=0)
+                              for side in ("Right", "Left")])
+    contact = _lift_off(contact, lowest)
+    values = values.copy()
+    values[:, 1] -= _on_floor(values[:, 1], clean["t"], contact, skeleton, transforms)
+    locked, contact = lock_feet(values, clean["t"], contact, skeleton, transforms=transforms,
+                                pelvis_room_m=_LOCK_PELVIS_ROOM_M, return_contact=True)
+    # standing still, the feet stand where the pose puts them (holding a straight leg's foot
+    # to the millimetre would swing its knee by degrees); the locking fades in as the runner
+    # sets off and out as they stop
+    t, moving = clean["t"], clean["running"]
+    start, stop = t[moving][0], t[moving][-1]
+    w = _smoothstep((t - start) / _LOCK_FADE_S) * _smoothstep((stop - t) / _LOCK_FADE_S)
+    return values + w[:, None] * (locked - values), contact
+
+
+def _lift_off(contact: np.ndarray, lowest: np.ndarray) -> np.ndarray:
+    """Each stance with a take-off ends where the rigid foot starts to rise towards the hips.
+
+    A force plate reads toe-off some 20 ms after the canonical skeleton's rigid foot (rigid
+    toes) begins to lift, while shoe and toes carry a little load: the calibration's phases
+    are force plates', its kinematics a rigid foot's, and step 1 of the method finds a
+    toe-off from kinematics as a real rigid-foot model shows it (calibrated on these force
+    plates, docs/steps.md).  A body held on the floor to the force-plate toe-off would
+    show it later.  The stance ends at the minimum, over its second half, of the foot's
+    lowest point relative to the root (``lowest``, shape (n, 2)), when that comes first.
+    """
+    out = contact.copy()
+    n = len(contact)
+    standing = contact.all(axis=1)
+    for f in range(2):
+        for a, b in _runs(contact[:, f]):
+            if b >= n or b - a < 4 or standing[a:b].any():
+                continue
+            mid = (a + b) // 2
+            out[mid + int(np.argmin(lowest[mid:b, f])) + 1:b, f] = False
+    return out
+
+
+def _on_floor(root_y, t, contact, skeleton, transforms) -> np.ndarray:
+    """How high (m) the model's feet are above the floor at each frame, from mid-stance.
+
+    At the middle of each planned stance (and of each standing spell) the lowest point of
+    the stance foot, on the root path ``root_y``; linearly between those instants.
+    """
+    points = foot_points(skeleton, transforms)
+    instants, heights = [], []
+    for f, side in enumerate(("Right", "Left")):
+        low = np.min([points[f"{side}{p}"][:, 1] for p in _FOOT_POINTS], axis=0) + root_y
+        for a, b in _runs(contact[:, f]):
+            instants.append(t[(a + b) // 2])
+            heights.append(low[(a + b) // 2])
+    order = np.argsort(instants)
+    return np.interp(t, np.asarray(instants)[order], np.asarray(heights)[order])
+
+
+def _add_offsets(values: np.ndarray, rng) -> dict:
+    """Segment offsets of the recording (constant for the trial), added in place; returns them."""
+    offsets = {}
+    for j, seg in enumerate(SEGMENTS[1:], start=1):
+        if rng.uniform() < _OFFSET_SHARE:
+            off = np.clip(rng.normal(0.0, _OFFSET_SD_DEG, 3), -8, 8).round(2)
+            values[:, 3 + 3 * j:6 + 3 * j] += off
+            offsets[seg] = off.tolist()
+    return offsets
 
 
 def _events(contact: np.ndarray, t: np.ndarray, standing: np.ndarray) -> dict:
@@ -258,30 +341,25 @@ def synthesise_trial(model: CycleModel, person: dict, trial: dict, *, seed: int,
     values : ndarray, shape (n_frames, 72)
     truth : dict
     """
-    # A healthy runner's clean trial stays inside the joint ranges: if the trial- and
-    # stride-level draws push it out, they are redrawn (new stream), at most 20 times.
+    # The body: its feet locked on the floor at the planned contact, under the model's
+    # pelvis path.  What the recording adds to it: segment offsets (constant for the trial,
+    # so the file's feet sit where the offset segments put them) and a heading.  A healthy
+    # runner's recording stays inside the joint ranges: if the trial- and stride-level draws
+    # push it out, they are redrawn (new stream), at most 20 times.
+    duty = float(np.exp(np.clip(_rng(seed, "contact", runner).standard_normal(), -2.0, 2.0)
+                        * model.duty_runner_sd))
     for attempt in range(20):
         rng = _rng(seed, "trial", runner, index, attempt)
         values, clean = _clean_trial(model, person, trial, rng, seed=seed, runner=runner,
                                      fps=fps, speeds=speeds)
-        if _inside_rom(values[clean["running"]][None], safety=0.5):
+        values, contact = _lock(values, clean, _contact(model, clean, duty))
+        _within_rom(values, safety=1.0)  # a leg's corrections near a limit stop short of it
+        offsets = _add_offsets(values, rng)
+        if _inside_rom(values[None], safety=0.5):
             break
     t, phase, steady, standing, running = (clean[k] for k in
                                            ("t", "phase", "steady", "standing", "running"))
     v, v_shape, freq, ref = clean["v"], clean["v_shape"], clean["freq"], clean["ref"]
-    # Measurement problems: segment offsets (constant for the trial), heading (whole trial).
-    offsets = {}
-    for j, seg in enumerate(SEGMENTS[1:], start=1):
-        if rng.uniform() < _OFFSET_SHARE:
-            off = np.clip(rng.normal(0.0, _OFFSET_SD_DEG, 3), -8, 8).round(2)
-            values[:, 3 + 3 * j:6 + 3 * j] += off
-            offsets[seg] = off.tolist()
-    # The root follows from contact, computed from the recorded (offset) angles as an
-    # inertial suit's own contact model does; the heading error then turns the whole trial.
-    duty = float(np.exp(np.clip(_rng(seed, "contact", runner).standard_normal(), -2.0, 2.0)
-                        * model.duty_runner_sd))
-    contact = _contact(model, clean, duty)
-    values, contact = _plant(values, clean, contact)
     heading = float(np.clip(rng.normal(0.0, _HEADING_SD_DEG), -20, 20).round(2))
     _apply_heading(values, heading)
     # Phase 0 is the heel's most forward instant (how the calibration cut strides); the
@@ -394,18 +472,64 @@ class SimulationResult:
 
 
 def _prepare(out_dir, overwrite: bool) -> Path:
+    """The checked output folder of :func:`simulate_lab`.
+
+    ``overwrite`` replaces only an empty folder or one this function's lab
+    wrote, holding nothing else: its ``truth.json`` (``"simulated": true``) is
+    the marker, and every file in it must be ``cohort.csv``, ``truth.json``,
+    ``README.md`` or a trial ``truth.json`` lists.  The current folder and its
+    parents are never replaced.
+    """
     out = Path(out_dir).expanduser()
     if out.exists() and not overwrite:
         raise DataError("folder exists; expected a new folder (pass overwrite=True, or "
                         "--overwrite, to replace it)", out)
     if out.exists() and not out.is_dir():
         raise DataError("exists and is not a folder; expected a folder path", out)
+    if out.exists():
+        if Path.cwd().resolve().is_relative_to(out.resolve()):
+            raise DataError("is the current folder (or holds it), which is never replaced; "
+                            "expected the lab's own folder (e.g. -o lab)", out)
+        why = _not_a_lab(out)
+        if why:
+            raise DataError(f"{why}; overwrite=True (--overwrite) replaces only a folder a "
+                            "simulated lab wrote, holding nothing else: choose a new folder",
+                            out)
     parent = out.resolve().parent
     if not parent.is_dir():
         raise DataError(f"parent folder {parent} does not exist; create it first", out)
     if not os.access(parent, os.W_OK | os.X_OK):
         raise DataError(f"parent folder {parent} is not writable; expected a writable folder", out)
     return out
+
+
+#: Largest truth.json read to decide whether a folder is a simulated lab (200 runners: ~5 MB).
+_MAX_TRUTH_BYTES = 64 * 2**20
+
+
+def _not_a_lab(folder: Path) -> str | None:
+    """Why ``folder`` is not a lab :func:`simulate_lab` wrote (or holds more), or None
+    (an empty folder holds nothing to lose)."""
+    marker = folder / "truth.json"
+    try:
+        if next(folder.iterdir(), None) is None:
+            return None
+        if not marker.is_file() or marker.stat().st_size > _MAX_TRUTH_BYTES:
+            return "it has no truth.json of a simulated lab"
+        truth = json.loads(marker.read_text(encoding="utf-8"))
+        files = {str(t["file"]) for t in truth["trials"]} if truth.get("simulated") is True \
+            else None
+    except (OSError, ValueError, TypeError, KeyError, RecursionError):
+        files = None
+    if files is None:
+        return "its truth.json is not a simulated lab's"
+    ours = files | {"cohort.csv", "truth.json", "README.md"}
+    folders = {str(Path(f).parent) for f in ours}
+    for path in folder.rglob("*"):  # stops at the first stranger
+        name = path.relative_to(folder).as_posix()
+        if path.is_symlink() or not (name in ours or (path.is_dir() and name in folders)):
+            return f"it holds {name!r}, which a simulated lab does not write"
+    return None
 
 
 def simulate_lab(out_dir, *, seed: int = 0, n_runners: int = 18, n_women: int = 9,
@@ -432,7 +556,7 @@ def simulate_lab(out_dir, *, seed: int = 0, n_runners: int = 18, n_women: int = 
     n_glitched : int
         Recordings with non-physiological spikes, each followed by a clean repeat.
     calibration : str or Path, optional
-        Cycle-model file; default ``biomotion/datasets/data/calibration/hamner2013.npz``.
+        Cycle-model file; default ``data/calibration/hamner2013.npz``.
     progress : callable(done, total), optional
         Called after each recording is written.
 
@@ -532,7 +656,7 @@ n_women={int((plan.participants.sex == "F").sum())}, fps={plan.fps:g})`, biomoti
 {_version()}.  The design copies Baydal-Bertomeu et al. (2016) PeerJ Comput Sci 2:e102; the
 kinematics come from a cycle model calibrated on Hamner & Delp (2013) J Biomech
 46(4):780-787, doi:10.1016/j.jbiomech.2012.11.024 (derived statistics only).  Full description,
-sources and assumptions: `biomotion/datasets/data/simulated-lab/README.md` in the biomotion repository.
+sources and assumptions: `data/simulated-lab/README.md` in the biomotion repository.
 
 ## Files
 - `cohort.csv`: one row per recording (`subject, trial, file, sex, age, height_m, weight_kg,

@@ -1,10 +1,19 @@
-"""Validation: agreement metrics (ICC, SEM), the leave-one-out protocols with their baselines, and the physics of a motion (contact report).
+"""Validation: agreement metrics (ICC, SEM), fold plans, scoring, baselines, the protocols and their results, the physics of a motion (contact report), and the realism of sampled runners (two-sample tests).
 
 Public names are re-exported here and by :mod:`biomotion`."""
 
-from . import _metrics, _physics, _validation
+from . import (_metrics, _folds, _scoring, _baselines, _uncertainty, _results, _validation,
+               _physics, _realism)
 from ._metrics import *  # noqa: F401,F403
-from ._physics import *  # noqa: F401,F403
+from ._folds import *  # noqa: F401,F403
+from ._scoring import *  # noqa: F401,F403
+from ._baselines import *  # noqa: F401,F403
+from ._uncertainty import *  # noqa: F401,F403
+from ._results import *  # noqa: F401,F403
 from ._validation import *  # noqa: F401,F403
+from ._physics import *  # noqa: F401,F403
+from ._realism import *  # noqa: F401,F403
 
-__all__ = sorted(name for module in (_metrics, _physics, _validation) for name in module.__all__)
+__all__ = sorted(name for module in (_metrics, _folds, _scoring, _baselines, _uncertainty,
+                                     _results, _validation, _physics, _realism)
+                 for name in module.__all__)

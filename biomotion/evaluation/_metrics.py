@@ -213,6 +213,14 @@ def icc(measured, predicted, confidence: float = 0.95) -> pd.DataFrame:
     DataFrame
         Rows ``ICC1, ICC2, ICC3`` of :func:`icc_table`.  ``ICC2`` (absolute
         agreement) is the figure this package reports as "ICC".
+
+    Notes
+    -----
+    The F tests, p-values and intervals of :func:`icc_table` assume independent
+    targets.  The samples of one curve are not: 50 samples of a smooth stride carry
+    the information of far fewer (neighbouring samples move together), so for curves
+    the p-values are too small and the intervals too narrow.  Read the ICC itself;
+    compare models across runners (:meth:`ValidationResults.comparisons`).
     """
     table = icc_table(_pair(measured, predicted), confidence)
     return table.iloc[:3].reset_index(drop=True)

@@ -2,7 +2,7 @@
 
 Public names are re-exported here and by :mod:`biomotion`."""
 
-from . import _bvh, _bvh_mapping, _opensim, _grf, _plausibility, _tables, _cohort
+from . import _bvh, _opensim, _grf, _plausibility, _tables, _cohort
 from ._bvh import *  # noqa: F401,F403
 from ._opensim import *  # noqa: F401,F403
 from ._grf import *  # noqa: F401,F403

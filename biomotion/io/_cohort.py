@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterator
@@ -23,6 +24,9 @@ import pandas as pd
 from ..core._csv import read_table
 from ..core._errors import CohortError, DataError, Problem
 from ..core._body_values import value_problem
+from ..core._design import SEX_EXPECTED, sex_label
+from ..core._table_checks import (TRIAL_TOLERANCE, RowWarning, bidi_problem,
+                                   identity_problems, subject_problems)
 
 __all__ = ["Cohort", "read_cohort", "read_hamner", "read_bmc_ric", "COHORT_COLUMNS",
            "TRIAL_EXTENSIONS"]
@@ -34,8 +38,9 @@ COHORT_COLUMNS: tuple[str, ...] = (
 #: Trial file types :meth:`Cohort.load_trial` can read.
 TRIAL_EXTENSIONS: tuple[str, ...] = (".bvh", ".mot", ".txt", ".tsv", ".csv")
 
-_SEX = {"m": "M", "male": "M", "man": "M", "f": "F", "female": "F", "woman": "F"}
 _ROW_NOTE = "rows are CSV lines, header = line 1"
+#: Window of the root-travel speed (s): over a stride of every running speed.
+_TRAVEL_WINDOW_S = 1.5
 
 
 def _blank(value) -> bool:
@@ -62,114 +67,163 @@ def _range_problem(column: str, x: float) -> str | None:
     return why
 
 
+#: Numeric columns of a cohort table (plausible values: core/_body_values.py).
+_NUMBER_COLUMNS = ("age", "height_m", "weight_kg", "speed_m_s")
+
+
 def _validate(df: pd.DataFrame, root: Path, allow_unknown_sex: bool, lines, confine: bool
               ) -> tuple[pd.DataFrame, list[Problem], list[str]]:
-    def _line(i: int) -> int:
+    """The checked table, every problem (:class:`Problem`) and the notices.
+
+    Each rule is one small check below; all run, so every problem of a table
+    is reported at once (a table without its columns, or without rows, stops
+    early: nothing else can be checked).
+    """
+    def line(i: int) -> int:
         # the file line of row i (a frame without lines: header on line 1, no blank lines)
         return int(lines[i]) if lines is not None else i + 2
 
-    problems: list[Problem] = []
-    notices: list[str] = []
     df = df.copy()
     df.columns = [str(c).strip() for c in df.columns]
+    problems, complete = _column_problems(df)
+    if not complete:
+        return df, problems, []
+    out = df.copy()
+    notices: list[str] = []
+    for check in (_identity, functools.partial(_sexes, allow_unknown_sex=allow_unknown_sex),
+                  *(functools.partial(_numbers, column=c) for c in _NUMBER_COLUMNS),
+                  functools.partial(_files, root=root, confine=confine)):
+        found, noticed = check(df, out, line)
+        problems += found
+        notices += noticed
+    problems += subject_problems(out, line)
+    return out, problems, notices
+
+
+def _column_problems(df: pd.DataFrame) -> tuple[list[Problem], bool]:
+    """Missing or repeated columns, no rows; and whether the rows can be checked."""
+    problems = []
     missing = [c for c in COHORT_COLUMNS if c not in df.columns]
     if missing:
-        problems.append(Problem(None, None, missing,
-                                f"the columns {list(COHORT_COLUMNS)}; missing: {', '.join(missing)}"))
+        problems.append(Problem(None, None, missing, f"the columns {list(COHORT_COLUMNS)}; "
+                                f"missing: {', '.join(missing)}"))
     dupes = sorted({c for c in df.columns if list(df.columns).count(c) > 1})
     if dupes:
         problems.append(Problem(None, None, dupes, "each column name once"))
-        return df, problems, notices
-    if len(df) == 0:
+    elif len(df) == 0:
         problems.append(Problem(None, None, "no rows", "one row per trial"))
-        return df, problems, notices
-    out = df.copy()
-    for col in ("subject", "trial", "file"):
-        if col not in df.columns:
-            continue
-        values = []
-        for i, v in enumerate(df[col]):
-            if _blank(v):
-                problems.append(Problem(_line(i), col, "", f"a non-empty {col}"))
-                values.append("")
-            else:
-                values.append(str(v).strip())
-        out[col] = values
-    if "sex" in df.columns:
-        sexes = []
-        for i, v in enumerate(df["sex"]):
-            if _blank(v):
-                if not allow_unknown_sex:
-                    problems.append(Problem(_line(i), "sex", "", "'M' or 'F'"))
-                sexes.append(np.nan)
-            elif str(v).strip().lower() in _SEX:
-                sexes.append(_SEX[str(v).strip().lower()])
-            else:
-                problems.append(Problem(_line(i), "sex", v,
-                                        "'M' or 'F' (also male/female/man/woman/m/f)"))
-                sexes.append(np.nan)
-        out["sex"] = pd.Series(sexes, index=df.index, dtype=object)
-        if allow_unknown_sex and out["sex"].isna().any():
-            notices.append(f"sex unknown for {int(out['sex'].isna().sum())} row(s): a model fitted "
-                           "on this cohort cannot use gender unless those rows are dropped")
-    for col in ("age", "height_m", "weight_kg", "speed_m_s"):
-        if col not in df.columns:
-            continue
-        nums = []
-        for i, v in enumerate(df[col]):
-            x = _number(v)
-            if x is None:
-                problems.append(Problem(_line(i), col, v, "a number"))
-                nums.append(np.nan)
-                continue
-            nums.append(x)
-            if np.isnan(x):
-                continue
-            why = _range_problem(col, x)
-            if why:
-                problems.append(Problem(_line(i), col, v, why))
-        out[col] = np.array(nums, dtype=float)
-        blank = np.array([_blank(v) for v in df[col]])
-        if col in ("height_m", "weight_kg"):
-            for i in np.flatnonzero(blank):
-                problems.append(Problem(_line(i), col, "", f"a number ({col})"))
-        elif col == "age" and blank.any():
-            if blank.all():
-                notices.append("age is empty for every row: age is unknown (NaN) in this cohort")
-            else:
-                for i in np.flatnonzero(blank):
-                    problems.append(Problem(_line(i), "age", "",
-                                            "a number (age may be empty only for the whole column)"))
-        elif col == "speed_m_s" and blank.any():
-            notices.append(f"speed_m_s empty for {int(blank.sum())} row(s): it will be measured "
-                           "from root travel (not possible for treadmill trials)")
+    return problems, not dupes and len(df) > 0
+
+
+def _identity(df, out, line) -> tuple[list[Problem], list[str]]:
+    """subject and trial non-empty and unique together (core/_table_checks.py); file non-empty."""
+    problems = []
     if {"subject", "trial"} <= set(df.columns):
-        seen: dict[tuple[str, str], int] = {}
-        for i, key in enumerate(zip(out["subject"], out["trial"])):
-            if "" in key:
-                continue
-            if key in seen:
-                problems.append(Problem(_line(i), "trial", f"{key[0]}/{key[1]}",
-                                        f"a unique (subject, trial); also on line {seen[key]}"))
-            else:
-                seen[key] = _line(i)
-    for col in ("file", "static_file"):
-        if col not in df.columns:
+        out["subject"], out["trial"], problems = identity_problems(df["subject"], df["trial"],
+                                                                   line)
+    if "file" in df.columns:
+        out["file"] = ["" if _blank(v) else str(v).strip() for v in df["file"]]
+        problems += [Problem(line(i), "file", "", "a non-empty file")
+                     for i, v in enumerate(df["file"]) if _blank(v)]
+    return problems, []
+
+
+def _sexes(df, out, line, allow_unknown_sex: bool) -> tuple[list[Problem], list[str]]:
+    """sex as "M"/"F" (any accepted spelling: core/_design.py); empty only when allowed."""
+    if "sex" not in df.columns:
+        return [], []
+    problems, labels = [], []
+    for i, v in enumerate(df["sex"]):
+        try:
+            label = sex_label(v)
+        except ValueError:
+            problems.append(Problem(line(i), "sex", v, SEX_EXPECTED))
+            label = ""
+        if label is None and not allow_unknown_sex:
+            problems.append(Problem(line(i), "sex", "", "'M' or 'F'"))
+        labels.append(label or np.nan)
+    out["sex"] = pd.Series(labels, index=df.index, dtype=object)
+    unknown = int(out["sex"].isna().sum()) if allow_unknown_sex else 0
+    notices = [f"sex unknown for {unknown} row(s): a model fitted on this cohort cannot use "
+               "gender unless those rows are dropped"] if unknown else []
+    return problems, notices
+
+
+def _numbers(df, out, line, column: str) -> tuple[list[Problem], list[str]]:
+    """A plausible number (core/_body_values.py); which columns may be empty, and when."""
+    if column not in df.columns:
+        return [], []
+    problems, values = [], []
+    for i, v in enumerate(df[column]):
+        x = _number(v)
+        why = "a number" if x is None else (None if np.isnan(x) else _range_problem(column, x))
+        if why:
+            problems.append(Problem(line(i), column, v, why))
+        values.append(np.nan if why else x)  # NaN: reported (or empty), compared with nothing
+    out[column] = np.array(values, dtype=float)
+    blank = np.flatnonzero([_blank(v) for v in df[column]])
+    if not len(blank):
+        return problems, []
+    if column in ("height_m", "weight_kg"):
+        return problems + [Problem(line(i), column, "", f"a number ({column})") for i in blank], []
+    if column == "age" and len(blank) == len(df):
+        return problems, ["age is empty for every row: age is unknown (NaN) in this cohort"]
+    if column == "age":
+        return problems + [Problem(line(i), "age", "", "a number (age may be empty only for "
+                                   "the whole column)") for i in blank], []
+    return problems, [f"speed_m_s empty for {len(blank)} row(s): it will be measured from root "
+                      "travel (not possible for treadmill trials)"]
+
+
+def _files(df, out, line, root: Path, confine: bool) -> tuple[list[Problem], list[str]]:
+    """file and static_file: inside the folder when confined, existing, a trial type; and no
+    trial file named by two rows (one recording is one observation)."""
+    problems, first_row = [], {}
+    for column in ("file", "static_file"):
+        if column not in df.columns:
             continue
-        for i, v in enumerate(out[col] if col == "file" else df[col]):
+        for i, v in enumerate(out[column] if column == "file" else df[column]):
             if _blank(v):
                 continue
             p = _resolve(root, str(v).strip(), confine)
-            if p is None:
-                problems.append(Problem(_line(i), col, v, "a path inside the cohort table's "
-                                        "folder (files outside it are not opened here)"))
-            elif col == "file" and p.suffix.lower() not in TRIAL_EXTENSIONS:
-                problems.append(Problem(_line(i), col, v,
-                                        f"a file ending in {', '.join(TRIAL_EXTENSIONS)}"))
-            elif not _is_file(p):
-                where = "relative to the cohort table's folder" if confine else f"resolved: {p}"
-                problems.append(Problem(_line(i), col, v, f"an existing file ({where})"))
-    return out, problems, notices
+            why = _file_problem(str(v), p, column, confine)
+            if why:
+                problems.append(Problem(line(i), column, v, why))
+            elif column == "file" and p in first_row:
+                problems.append(Problem(line(i), column, v, "a trial file no other row names "
+                                        f"(row {first_row[p]} names it too: one recording is "
+                                        "one observation)"))
+            elif column == "file":
+                first_row[p] = line(i)
+    return problems, []
+
+
+def _file_problem(cell: str, p: Path | None, column: str, confine: bool) -> str | None:
+    if bidi_problem(cell):
+        return f"a file name without a {bidi_problem(cell)}"
+    if p is None:
+        return "a path inside the cohort table's folder (files outside it are not opened here)"
+    if column == "file" and p.suffix.lower() not in TRIAL_EXTENSIONS:
+        return f"a file ending in {', '.join(TRIAL_EXTENSIONS)}"
+    if not _is_file(p):
+        where = "relative to the cohort table's folder" if confine else f"resolved: {p}"
+        return f"an existing file ({where})"
+    return None
+
+
+def _travel_speed(motion) -> float | None:
+    """An overground trial's running speed from its root travel (m/s); None on a treadmill.
+
+    The horizontal root speed over :data:`_TRAVEL_WINDOW_S` windows (a stride or more, so
+    the speed's swing within a stride averages out), at its 90th percentile: the steady
+    part of a trial that also stands, speeds up and slows down.
+    """
+    if not motion.is_overground():
+        return None
+    xz = np.asarray(motion.values)[:, [0, 2]]
+    w = int(min(motion.n_frames - 1, max(1, round(_TRAVEL_WINDOW_S / motion.frame_time))))
+    speed = np.hypot(*(xz[w:] - xz[:-w]).T) / (w * motion.frame_time)
+    return float(np.quantile(speed, 0.9))
 
 
 def _is_file(p: Path) -> bool:
@@ -221,6 +275,8 @@ class Cohort:
         Unit of the BVH trials' offsets and positions (:func:`biomotion.read_bvh`).
     source : str
         Where the table came from, for messages (the CSV's path; its name when confined).
+    lines : tuple of int
+        The file line of each row (``row N`` in messages; default ``i + 2``).
 
     Build with :func:`read_cohort` or :meth:`from_frame`, which validate.
     """
@@ -232,6 +288,7 @@ class Cohort:
     confine: bool = False
     length_unit: str | float = "cm"
     source: str = ""
+    lines: tuple[int, ...] = field(default=())
 
     @classmethod
     def from_frame(cls, meta: pd.DataFrame, root, name: str = "", *,
@@ -273,8 +330,9 @@ class Cohort:
         if problems:
             # table-level problems first, then by line (stable: column order within a line)
             raise CohortError(sorted(problems, key=lambda p: p.row or 0), where)
+        lines = tuple(range(2, len(clean) + 2)) if lines is None else tuple(map(int, lines))
         return cls(clean.reset_index(drop=True), root, name, tuple(notices), confine,
-                   length_unit, source or name)
+                   length_unit, source or name, lines)
 
     def __len__(self) -> int:
         return len(self.meta)
@@ -332,6 +390,7 @@ class Cohort:
             raise IndexError(f"trial {i} out of range: the cohort has {len(self)} rows")
         try:
             trial = self._load(i)
+            self._check_trial(i, trial)
             if self.confine:  # later messages about the trial name it by its public path
                 trial = dataclasses.replace(trial, source=self.public(trial.source))
             return trial
@@ -343,6 +402,39 @@ class Cohort:
                                 exc.location) from None
             raise DataError(f"cannot read the trial ({self.public(exc.strerror or exc)})",
                             self.public(str(self.meta['file'].iloc[i]))) from None
+
+    def row_name(self, i: int) -> str:
+        """How messages name row ``i``: ``row N`` (its file line), subject and trial."""
+        line = self.lines[i] if i < len(self.lines) else i + 2
+        return f"row {line} ({self.meta['subject'].iloc[i]} {self.meta['trial'].iloc[i]})"
+
+    def _check_trial(self, i: int, trial) -> None:
+        """The row's speed and height against what the trial measures: a DataError beyond
+        the hard bound of :data:`~biomotion.core._table_checks.TRIAL_TOLERANCE` (the trial
+        is then reported and skipped), a warning naming the row beyond the soft one."""
+        if not hasattr(trial, "frame_time"):
+            return  # a table of strides: no root travel, no skeleton
+        # a .mot trial stands on a skeleton of the row's height (read_mot checks its feet)
+        own_skeleton = trial.skeleton is not None and self.path(i).suffix.lower() == ".bvh"
+        measured = {"speed_m_s": (_travel_speed(trial), "the motion runs at", "m/s", ""),
+                    "height_m": (trial.skeleton.height if own_skeleton else None,
+                                 "the trial's skeleton is", "m tall",
+                                 " (or the trial's length unit: length_unit, --length-unit)")}
+        for column, (value, what, unit, hint) in measured.items():
+            given = float(self.meta[column].iloc[i])
+            if value is None or not (np.isfinite(given) and np.isfinite(value) and value > 0):
+                continue
+            soft, hard = TRIAL_TOLERANCE[column]
+            off = abs(given / value - 1)
+            text = (f"{self.row_name(i)}: {column} {given:g} but {what} {value:.2f} {unit} "
+                    f"({100 * off:.0f} % apart)")
+            if off > hard:
+                raise DataError(f"{text}; expected within {100 * hard:g} %: correct the "
+                                f"cohort table's {column}{hint}", trial.source)
+            if off > soft:
+                warnings.warn(f"{self.public(trial.source)}: {text}, more than {100 * soft:g} "
+                              f"%: check the cohort table's {column}; the table's value is "
+                              "kept as the runner's", RowWarning, stacklevel=3)
 
     def _load(self, i: int):
         path = self.path(i)

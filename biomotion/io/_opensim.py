@@ -17,14 +17,16 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from ..core._errors import DataError
+from ..core._ground import _FOOT_POINTS, foot_points
 from ..core._motion import Motion
-from ..core._skeleton import N_VARIABLES, SEGMENTS, VARIABLES, Skeleton
+from ..core._skeleton import N_VARIABLES, VARIABLES, Skeleton
 from ._plausibility import check_angle_units, check_frame_time
 
-__all__ = ["read_mot", "MOT_MAPPING", "LUMBAR_SEGMENTS", "NEUTRAL_VALUES", "SUBTALAR_AXIS",
+__all__ = ["read_mot", "read_mot_table", "MOT_MAPPING", "LUMBAR_SEGMENTS", "NEUTRAL_VALUES", "SUBTALAR_AXIS",
            "ARM_RETARGET_DEG",
            "HIP_CENTRE_OFFSET", "LEG_COORDINATES", "floor_height"]
 
@@ -226,6 +228,27 @@ def _read_motion_table(path, expected: str):
     return source, fields, labels, table, line_numbers
 
 
+def read_mot_table(path) -> pd.DataFrame:
+    """The numeric table of an OpenSim motion file as written, before any mapping.
+
+    The columns are the file's labels (``time`` then the coordinates, in the
+    file's own units: see its ``inDegrees`` header line), checked as
+    :func:`read_mot` checks them; :func:`read_mot` maps the same table onto
+    the canonical skeleton.
+
+    Returns
+    -------
+    DataFrame, shape (n_frames, n_columns)
+
+    Raises
+    ------
+    DataError
+        Missing or unreadable file, or a bad header or cell (with its line).
+    """
+    _, _, labels, table, _ = _read_motion_table(path, "an OpenSim .mot file")
+    return pd.DataFrame(table, columns=labels)
+
+
 def _hip_centre(values: np.ndarray, height_m: float) -> np.ndarray:
     """Root translation moved from the OpenSim pelvis origin to the hip-centre midpoint.
 
@@ -260,20 +283,76 @@ def floor_height(values: np.ndarray, skeleton: Skeleton) -> float:
         NaN when no foot passes beneath the hips (no stance in the trial).
     """
     rot, pos = skeleton.global_transforms(values)
-    marks = skeleton.landmarks(transforms=(rot, pos))
+    points = foot_points(skeleton, (rot, pos))
     forward = rot[:, 0, :, 0].copy()
     forward[:, 1] = 0.0
     forward /= np.maximum(np.linalg.norm(forward, axis=1, keepdims=True), 1e-12)
     heights = []
     for side in ("Right", "Left"):
-        heel, tip = marks[f"{side}Heel"], marks[f"{side}ToeTip"]
-        low = np.minimum.reduce([heel[:, 1], tip[:, 1], pos[:, SEGMENTS.index(f"{side}Toe"), 1]])
+        heel, tip = points[f"{side}Heel"], points[f"{side}ToeTip"]
+        low = np.min([points[f"{side}{p}"][:, 1] for p in _FOOT_POINTS], axis=0)
         along = np.einsum("ij,ij->i", 0.5 * (heel + tip) - pos[:, 0], forward)
         k = np.flatnonzero((along[:-1] > 0) & (along[1:] <= 0))
         frac = along[k] / (along[k] - along[k + 1])
         heights.append(low[k] + frac * (low[k + 1] - low[k]))
     heights = np.concatenate(heights)
     return float(np.median(heights)) if len(heights) else float("nan")
+
+
+def _check_row_count(fields: dict, time: np.ndarray, line_numbers: list[int], source: str
+                     ) -> None:
+    """Fewer rows than the header's ``nRows``: a gap in the middle (named by its lines and
+    times) or a file that ends early."""
+    expected = fields.get("nrows", fields.get("datarows"))
+    if expected is None or not (expected.isascii() and expected.isdigit()) \
+            or len(time) >= int(expected):
+        return
+    missing = int(expected) - len(time)
+    steps = np.diff(time)
+    dt = float(np.median(steps)) if len(steps) else 0.0
+    j = int(np.argmax(steps)) if len(steps) else 0
+    if dt > 0 and steps[j] > (1 + _STEP_TOLERANCE) * dt:
+        raise DataError(
+            f"{len(time)} data rows but the header says nRows={expected}: a gap between "
+            f"t={time[j]:.6g} and t={time[j + 1]:.6g} s (line {line_numbers[j]} to line "
+            f"{line_numbers[j + 1]}) where about {round(steps[j] / dt) - 1} rows of "
+            f"{dt:.6g} s are missing; expected every frame (fill or split the trial)",
+            source, f"line {line_numbers[j + 1]}")
+    raise DataError(f"{len(time)} data rows but the header says nRows={expected}; the file "
+                    f"ends early at t={time[-1]:.6g} s, line {line_numbers[-1]} ({missing} "
+                    "rows missing at the end: truncated?)", source)
+
+
+def _place(values: np.ndarray, height_m: float, ground: str, source: str) -> Skeleton:
+    """Put the root of ``values`` (in place) on the canonical skeleton of ``height_m``: the
+    hip-centre midpoint, as a displacement from the rest pose, on the floor by the feet
+    (``ground="feet"``, after :func:`_check_legs`); returns the skeleton."""
+    skeleton = Skeleton.from_height(height_m)
+    values[:, :3] = _hip_centre(values, height_m) - skeleton.offsets[0]
+    if ground == "feet":
+        floor = floor_height(values, skeleton)
+        if np.isfinite(floor):
+            _check_legs(floor, skeleton, height_m, source)
+            values[:, 1] -= floor
+    return skeleton
+
+
+def _check_legs(floor: float, skeleton: Skeleton, height_m: float, source: str) -> None:
+    """The body height given must fit the trial, within the hard bound of
+    :data:`~biomotion.core._table_checks.TRIAL_TOLERANCE`: the feet at mid-stance
+    (``floor``, m above y = 0 when the skeleton's legs are too short) put the trial's hip
+    height at ``hip + floor``, against the skeleton's ``hip`` (Winter's 0.530 H)."""
+    from ..core._table_checks import TRIAL_TOLERANCE  # noqa: PLC0415
+
+    hip = float(skeleton.offsets[0][1])
+    implied = height_m * (hip + floor) / hip
+    hard = TRIAL_TOLERANCE["height_m"][1]
+    if implied <= 0 or abs(height_m / implied - 1) > hard:
+        side = "above" if floor > 0 else "below"
+        raise DataError(f"on a {height_m:g} m skeleton the feet at mid-stance lie "
+                        f"{abs(floor):.2f} m {side} the floor: this trial's legs fit a body "
+                        f"of about {implied:.2f} m; expected a body height (height_m) within "
+                        f"{100 * hard:g} % of it: check the height given", source)
 
 
 def read_mot(path, *, height_m: float | None = None, ground: str = "feet") -> Motion:
@@ -333,10 +412,7 @@ def read_mot(path, *, height_m: float | None = None, ground: str = "feet") -> Mo
     if ground not in ("feet", "model"):
         raise ValueError(f"ground={ground!r}; expected 'feet' or 'model'")
     source, fields, labels, table, line_numbers = _read_motion_table(path, "an OpenSim .mot file")
-    expected_rows = fields.get("nrows", fields.get("datarows"))
-    if expected_rows is not None and expected_rows.isdigit() and len(table) < int(expected_rows):
-        raise DataError(f"{len(table)} data rows but the header says nRows={expected_rows}; "
-                        "the file looks truncated", source)
+    _check_row_count(fields, table[:, 0], line_numbers, source)
     in_degrees = fields.get("indegrees", "yes").lower()
     if in_degrees not in ("yes", "no"):
         raise DataError(f"inDegrees={in_degrees!r}; expected 'yes' or 'no'", source)
@@ -405,13 +481,6 @@ def read_mot(path, *, height_m: float | None = None, ground: str = "feet") -> Mo
             "gait2392-style names such as 'pelvis_tilt', 'hip_flexion_r', 'knee_angle_r'",
             source,
         )
-    skeleton = None
-    if height_m is not None:
-        skeleton = Skeleton.from_height(height_m)
-        values[:, :3] = _hip_centre(values, height_m) - skeleton.offsets[0]
-        if ground == "feet":
-            floor = floor_height(values, skeleton)
-            if np.isfinite(floor):
-                values[:, 1] -= floor
+    skeleton = None if height_m is None else _place(values, height_m, ground, source)
     return Motion(values, frame_time, observed, skeleton=skeleton, source=source,
                   start_time=float(columns[labels[0]][0]))

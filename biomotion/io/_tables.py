@@ -251,6 +251,18 @@ def _read_generic(df: pd.DataFrame, source: str, lines) -> StrideSet:
     return StrideSet(values, observed, source, np.array(durations))
 
 
+def table_layout(columns) -> str | None:
+    """Which layout :func:`read_angle_table` reads a table with these header cells as:
+    ``"bmc-ric"`` (``Time`` then ``Hip_Z_1``...), ``"generic"`` (``stride``, ``sample``)
+    or None (not an angle table)."""
+    columns = [str(c).strip() for c in columns]
+    if columns and columns[0] == "Time" and any(_BMC_COLUMN.match(c) for c in columns[1:]):
+        return "bmc-ric"
+    if {"stride", "sample"} <= set(columns):
+        return "generic"
+    return None
+
+
 def read_angle_table(path) -> StrideSet:
     """Read a table of time-normalised strides into the canonical skeleton.
 
@@ -290,9 +302,10 @@ def read_angle_table(path) -> StrideSet:
                         source, "header")
     if len(df) == 0:
         raise DataError("no data rows after the header", source)
-    if df.columns[0] == "Time" and any(_BMC_COLUMN.match(c) for c in df.columns[1:]):
+    layout = table_layout(df.columns)
+    if layout == "bmc-ric":
         return _read_bmc_ric(df, source, lines)
-    if {"stride", "sample"} <= set(df.columns):
+    if layout == "generic":
         return _read_generic(df, source, lines)
     raise DataError(f"unknown table layout (columns {list(df.columns[:4])}...); expected BMC-RIC "
                     "('Time', 'Hip_Z_1', ...) or generic ('stride', 'sample', canonical names)",

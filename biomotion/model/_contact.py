@@ -23,14 +23,17 @@ the cohort's speeds, with a notice.  Both feet get the predicted contact time.
 
 The predicted phases are then :meth:`ContactPhases.limited` to a running
 stride (a flight after each stance) and drive the root motion of
-:meth:`Cycle.to_motion` (:func:`biomotion.core._ground.plant_cycle`).
+:meth:`Cycle.to_motion` (:func:`biomotion.core._foot_lock.lock_cycle`).
 """
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pandas as pd
 
+from ..core._design import INPUT_COLUMNS
 from ..core._ground import ContactPhases
 from ..core._motion import CONTACT_COLUMNS
 
@@ -200,3 +203,26 @@ class ContactModel:
         out.source_ = str(source)
         out.n_fitted_ = int(n_fitted)
         return out
+
+
+def fit_contact(meta: pd.DataFrame, design: np.ndarray, factors) -> tuple[ContactModel, str]:
+    """The generator's contact timing and its notice ("" when fitted on every observation).
+
+    From the observations' contact phases (toe-offs known, a flight after each
+    stance), else the force-plate means of Hamner & Delp (2013) against speed,
+    with a warning.
+    """
+    cols = [INPUT_COLUMNS.index(f) for f in factors]
+    _, ok = ContactModel.targets(meta)
+    if ok.sum() >= _MIN_ROWS:
+        model = ContactModel().fit(meta, design, cols,
+                                   groups=meta["subject"].astype(str).to_numpy())
+        if ok.sum() == len(meta):
+            return model, ""
+        return model, (f"contact timing fitted on the {int(ok.sum())} of {len(meta)} "
+                       "observations with running contact phases (toe-offs known, a flight "
+                       "after each stance)")
+    note = ("the cohort has no contact phases (toe-offs): contact times from the Hamner & "
+            "Delp (2013) force plates (means against speed)")
+    warnings.warn(note, stacklevel=4)
+    return ContactModel().fit_fallback(design[:, 3], "speed_m_s" in factors), note

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ..core._design import INPUT_COLUMNS, design_matrix
 from ..core._motion import Observations
 from ..core._skeleton import N_VARIABLES
 from ._bands import PredictionBand, fit_band
@@ -32,27 +33,9 @@ from ._mixed import DEFAULT_PENALTIES, MixedEffectsRegression
 from ._parallel import parallel_analysis
 from ._pca import _check_fitted
 from ._pooling import PooledCohorts
-from ._symmetry import symmetrise
+from ._symmetry import left_strike_phases, symmetrise
 
-__all__ = ["MixedCycleModel", "INPUT_COLUMNS"]
-
-#: Inputs of the model, in column order (gender: 0 = man, 1 = woman; NaN = unknown).
-INPUT_COLUMNS: tuple[str, ...] = ("age", "height_m", "weight_kg", "speed_m_s", "gender")
-
-
-def inputs_from_meta(meta: pd.DataFrame) -> np.ndarray:
-    """The model's inputs (n, 5) from observation meta (sex 'M'/'F' -> gender 0/1)."""
-    out = np.full((len(meta), len(INPUT_COLUMNS)), np.nan)
-    for j, name in enumerate(INPUT_COLUMNS[:4]):
-        if name in meta:
-            out[:, j] = pd.to_numeric(meta[name], errors="coerce").to_numpy(dtype=float)
-    if "gender" in meta:
-        out[:, 4] = pd.to_numeric(meta["gender"], errors="coerce").to_numpy(dtype=float)
-    elif "sex" in meta:
-        sex = meta["sex"].astype(str).str.strip().str.upper()
-        out[:, 4] = sex.map({"M": 0.0, "MALE": 0.0, "F": 1.0, "FEMALE": 1.0}).to_numpy(dtype=float)
-    return out
-
+__all__ = ["MixedCycleModel"]
 
 class MixedCycleModel:
     """The mixed-model cycle predictor (see the module docstring).
@@ -93,6 +76,9 @@ class MixedCycleModel:
         Variables each cohort measured.
     imputation_ : MaskedPCA or None
         Pooled cohorts only.
+    cv_residuals_ : ndarray, shape (n, N, 72)
+        Each row's leave-one-runner-out residual at the chosen settings (NaN where
+        unmeasured or without cross-validation), as the band and the style model use them.
     n_samples_ : int
     """
 
@@ -126,7 +112,7 @@ class MixedCycleModel:
                              np.zeros(len(obs), int), ("",))
         elif isinstance(obs, PooledCohorts):
             cohort = obs.cohort
-            X = inputs_from_meta(obs.meta) if inputs is None else inputs
+            X = design_matrix(obs.meta) if inputs is None else inputs
             # the reference cohort alone (mean runner, linear speed effect) sets the levels
             alone = MixedCycleModel(penalties=(np.inf,), degrees=(1,), symmetry=False).fit(
                 obs.reference(), inputs=X[cohort == 0])
@@ -151,7 +137,7 @@ class MixedCycleModel:
         self.offsets_ = np.zeros((len(names), N_VARIABLES))
         W = np.where(rows_observed[:, None, :], W, 0.0)
         Wsym = self._symmetrise(W, rows_observed, cohort, meta) if self.symmetry else None
-        X = inputs_from_meta(meta) if self._inputs is None else self._inputs
+        X = design_matrix(meta) if self._inputs is None else self._inputs
         groups = meta["subject"].astype(str).to_numpy()
         # Variables measured by the same cohorts form a block, fitted on those
         # cohorts' rows ("measured"); "em" fits one block on EM-filled cells.
@@ -182,6 +168,7 @@ class MixedCycleModel:
                 block = residuals[rows]
                 block[..., variables] = reg.cv_residuals_.reshape(int(rows.sum()), N, -1)
                 residuals[rows] = block
+        self.cv_residuals_ = residuals
         self.regression_ = max(self.blocks_, key=lambda b: b[0].sum())[1]
         self.symmetric_ = {reg.transform_ == "symmetric" for _, reg in self.blocks_} == {True}
         self.bands_ = {}
@@ -194,16 +181,13 @@ class MixedCycleModel:
 
     @staticmethod
     def _symmetrise(W, rows_observed, cohort, meta) -> np.ndarray:
-        """Each cohort's rows mirrored with its own mask and its own left-strike phase."""
+        """Each cohort's rows mirrored with its own mask, each stride at its own left-strike
+        phase (:func:`left_strike_phases`: never another runner's)."""
         out = W.copy()
+        phases = left_strike_phases(meta)
         for c in np.unique(cohort):
             rows = cohort == c
-            phase = 0.5
-            if "left_strike_phase" in meta:
-                measured = pd.to_numeric(meta.loc[rows, "left_strike_phase"], errors="coerce")
-                if measured.notna().any():
-                    phase = float(measured.mean())
-            out[rows] = symmetrise(out[rows], rows_observed[rows][0], 0.5, phase)
+            out[rows] = symmetrise(out[rows], rows_observed[rows][0], 0.5, phases[rows])
         return out
 
     @staticmethod
@@ -223,7 +207,7 @@ class MixedCycleModel:
         """
         _check_fitted(self, "regression_")
         c = self._cohort_index(cohort)
-        X = inputs_from_meta(inputs) if isinstance(inputs, pd.DataFrame) else \
+        X = design_matrix(inputs) if isinstance(inputs, pd.DataFrame) else \
             np.array(inputs, dtype=float, ndmin=2)
         out = np.zeros((len(X), self.n_samples_, N_VARIABLES))
         for variables, reg in self.blocks_:

@@ -12,15 +12,17 @@ what was expected; a file that fails is never half-used.
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 
 from ..core._errors import DataError
-from ..core._limits import (MAX_COMPONENTS, MAX_OBSERVATIONS, MAX_PA_ITERATIONS, MAX_SAMPLES,
+from ..core._limits import (MAX_COHORTS, MAX_COMPONENTS, MAX_OBSERVATIONS, MAX_PA_ITERATIONS,
+                            MAX_SAMPLES,
                             MAX_SEED, MAX_STRIDE_S, MIN_SAMPLES, MIN_STRIDE_S)
 from ..core._skeleton import N_VARIABLES, VARIABLES
-from ._generator import FACTORS, INPUT_LIMITS, REGRESSIONS
+from ._inputs import FACTORS, INPUT_LIMITS, box_grid
+from ._style import MAX_STYLE_COMPONENTS
+from ._regressions import REGRESSIONS
 from ._parallel import PA_NULLS
 from ._regression import GENDER_TESTS
 
@@ -30,14 +32,12 @@ ANOVA_COLUMNS = ("component", "df", "sum_sq", "mean_sq", "F", "PR(>F)")
 #: Expected arrays and their shapes; a str is a dimension shared by name.
 #: N and P = N * 72 come from the metadata, k from V, the others from the first
 #: array that has them, each bounded in :data:`_DIMENSIONS`.
+#: Step 5's own arrays are its strategy's (``REGRESSIONS[name].arrays``; format 1-2: PLS).
 ARRAYS: dict[str, tuple] = {
     "V": ("k", "P"), "w0": ("N", N_VARIABLES), "singular_values": ("k",),
     "explained_variance": ("k",), "pca_explained_variance_ratio": ("k",),
-    "explained_variance_ratio": ("d",), "B": ("k", "c"), "x_mean": ("c",),
-    "intercept": ("k",), "a": ("k",), "b": ("k",), "n_pls_components": ("k",),
-    "r2_curves": ("k", "m"), "gender_pvalues": ("k",), "affine_coef": (len(FACTORS), "P"),
+    "explained_variance_ratio": ("d",), "affine_coef": (len(FACTORS), "P"),
     "affine_intercept": ("P",), "duration_coef": (len(FACTORS),), "observed": (N_VARIABLES,),
-    **{f"anova_{c}": ("t",) for c in ANOVA_COLUMNS},
 }
 #: Arrays added in format 2 (the PCA's column scale; the runner-level gender table has
 #: one array per column named in ``gender_table_columns``, checked in expected_arrays).
@@ -49,38 +49,41 @@ GENDER_TABLE_COLUMNS = ("component", "b", "F_trial", "df_trial", "p_trial", "n_r
                         "b_mixed", "z_mixed", "p_mixed")
 #: Arrays added in format 3 (the square term of the mixed model's speed effect).
 ARRAYS_V3: dict[str, tuple] = {"quadratic_coef": (len(FACTORS), "P")}
-#: Arrays of a ``regression="mixed"`` model (format 3): each pooled cohort's level
-#: offset and each prediction band's half-width.
-MIXED_ARRAYS: dict[str, tuple] = {"cohort_offsets": ("C", N_VARIABLES),
-                                  "band_half_width": ("W", "N", N_VARIABLES)}
-#: Arrays only the PLS regression (the paper's step 5) has.
-PLS_ARRAYS = ("B", "x_mean", "intercept", "a", "b", "n_pls_components", "r2_curves",
-              "gender_pvalues", *(f"anova_{c}" for c in ANOVA_COLUMNS))
-#: Cohorts a pooled model may hold.
-MAX_COHORTS = 16
+#: Arrays added in format 4.  The style model of sampled individuals (``StyleModel``):
+#: runner-level and stride-to-stride covariance of the scores on its s PCs, those PCs
+#: (rows in data units), with the ``style`` metadata block (:data:`STYLE_KEYS`) and the
+#: parameter ``style_components``.  Other format-4 additions go beside it.
+ARRAYS_V4_STYLE: dict[str, tuple] = {"style_runner_cov": ("s", "s"),
+                                     "style_stride_cov": ("s", "s"),
+                                     "style_loadings": ("s", "P")}
+#: Entries of the ``style`` metadata block, and the sources a style model may come from.
+STYLE_KEYS = ("n_runners", "n_observations", "shrinkage", "source")
+STYLE_SOURCES = ("leave-one-runner-out", "in-sample")
 #: Arrays present when the model chose its PCs by parallel analysis.
 PARALLEL_ARRAYS: dict[str, tuple] = {"pa_observed": ("e",), "pa_random": ("L",),
                                      "pa_random_mean": ("L",)}
 #: Arrays every synthesis uses: they must be finite (others may hold NaN, e.g. p-values).
 _SYNTHESIS = ("V", "w0", "affine_coef", "affine_intercept", "duration_coef", "B", "x_mean",
               "intercept", "a", "b", "contact_coef", "contact_intercept", "quadratic_coef",
-              "cohort_offsets", "band_half_width")
+              "cohort_offsets", "band_half_width", *ARRAYS_V4_STYLE)
 _DIMENSIONS = {"k": MAX_COMPONENTS, "d": MAX_OBSERVATIONS, "c": len(FACTORS) - 1, "m": 256,
                "t": 4 * MAX_COMPONENTS + 8, "e": MAX_OBSERVATIONS, "L": MAX_OBSERVATIONS,
-               "g": MAX_COMPONENTS, "C": MAX_COHORTS, "W": MAX_COHORTS}
+               "g": MAX_COMPONENTS, "C": MAX_COHORTS, "W": MAX_COHORTS,
+               "s": MAX_STYLE_COMPONENTS}
 PARAMETERS = ("n_components", "pa_iterations", "pa_quantile", "max_pls_components",
               "r2_threshold", "alpha", "random_state", "pa_method", "pls_cv", "select_inputs")
 #: Parameters added in format 2.
 PARAMETERS_V2 = ("pa_null", "gender_test", "pls_scale")
 #: Parameters added in format 3.
 PARAMETERS_V3 = ("regression", "band_level")
+#: Parameters added in format 4.
+PARAMETERS_V4 = ("style_components",)
 _TOP = ("format", "format_version", "parameters", "factors", "notices", "input_ranges",
         "variables", "n_samples", "n_observations", "total_variance", "duration_intercept",
         "duration_r2", "regression", "anova_terms", "parallel")
 _TOP_V2 = ("gender_table_columns", "contact_source", "contact_n_fitted")
 _TOP_V3 = ("mixed",)
-_CHOICE_KEYS = ("cohorts", "n_variables", "degree", "symmetric", "penalty", "n_runners", "cv")
-_BAND_KEYS = ("cohort", "level", "multiplier", "n_residuals", "n_runners")
+_TOP_V4 = ("style",)
 _PA_METHODS = ("covariance", "correlation")
 _RANGES = ("age", "height_m", "weight_kg", "bmi", "speed_m_s")
 
@@ -159,14 +162,20 @@ def check_meta(meta, source: str, format_name: str, format_version: int) -> dict
         raise DataError(f"format_version {version!r} is newer than this biomotion reads "
                         f"({format_version}); upgrade biomotion", source)
     c.integer("format_version", version, 1, format_version)
-    v2, v3 = version >= 2, version >= 3
-    c.dict("(top level)", meta, _TOP + (_TOP_V2 if v2 else ()) + (_TOP_V3 if v3 else ()))
+    v2, v3, v4 = version >= 2, version >= 3, version >= 4
+    c.dict("(top level)", meta, _TOP + (_TOP_V2 if v2 else ()) + (_TOP_V3 if v3 else ())
+           + (_TOP_V4 if v4 else ()))
+    if v4:
+        _check_style(c, meta["style"])
     p = c.dict("parameters", meta["parameters"], PARAMETERS + (PARAMETERS_V2 if v2 else ())
-               + (PARAMETERS_V3 if v3 else ()))
+               + (PARAMETERS_V3 if v3 else ()) + (PARAMETERS_V4 if v4 else ()))
+    if v4 and p["style_components"] not in ("all", "retained"):
+        c.integer("parameters.style_components", p["style_components"], 1,
+                  MAX_STYLE_COMPONENTS)
     if v3:
         c.choice("parameters.regression", p["regression"], REGRESSIONS)
         c.number("parameters.band_level", p["band_level"], 0, 1, open_low=True, open_high=True)
-        _check_mixed(c, meta["mixed"], p["regression"] == "mixed")
+        REGRESSIONS[p["regression"]].check_meta(c, meta["mixed"], version)
     if v2:
         c.choice("parameters.pa_null", p["pa_null"], PA_NULLS)
         c.choice("parameters.gender_test", p["gender_test"], GENDER_TESTS)
@@ -219,57 +228,65 @@ def check_meta(meta, source: str, format_name: str, format_version: int) -> dict
     c.number("duration_intercept", meta["duration_intercept"], -50, 50)
     c.number("duration_r2", meta["duration_r2"], -1, 1, nan=True)
     c.strings("anova_terms", meta["anova_terms"], _DIMENSIONS["t"], 64)
-    pa = meta["parallel"]
-    if pa is not None:
-        c.dict("parallel", pa, ("n_retained", "quantile", "n_iter", "method", "n_observations",
-                                "n_variables", "random_state") + (("null",) if v2 else ()))
-        if v2:
-            c.choice("parallel.null", pa["null"], PA_NULLS)
-        c.integer("parallel.n_retained", pa["n_retained"], 0, MAX_OBSERVATIONS)
-        c.number("parallel.quantile", pa["quantile"], 0, 1, open_low=True, open_high=True)
-        c.integer("parallel.n_iter", pa["n_iter"], 1, MAX_PA_ITERATIONS)
-        c.choice("parallel.method", pa["method"], _PA_METHODS)
-        c.integer("parallel.n_observations", pa["n_observations"], 1, MAX_OBSERVATIONS)
-        c.integer("parallel.n_variables", pa["n_variables"], 1, MAX_SAMPLES * N_VARIABLES)
-        c.integer("parallel.random_state", pa["random_state"], 0, MAX_SEED, none=True)
+    if meta["parallel"] is not None:
+        _check_parallel(c, meta["parallel"], v2)
     return meta
 
 
-def _check_mixed(c: _Checker, mixed, expected: bool) -> None:
-    """The ``mixed`` block: null for a PLS model, the CV's choices and bands otherwise."""
-    if not expected:
-        if mixed is not None:
-            c.fail("mixed", mixed, "null for regression 'pls'")
-        return
-    m = c.dict("mixed", mixed, ("cohorts", "choice", "bands"))
-    names = c.strings("mixed.cohorts", m["cohorts"], MAX_COHORTS, 64)
-    if not names or len(set(names)) != len(names):
-        c.fail("mixed.cohorts", names, "distinct cohort names, at least one")
-    if not isinstance(m["choice"], list) or not 1 <= len(m["choice"]) <= 2**MAX_COHORTS:
-        c.fail("mixed.choice", m["choice"], "a list of the blocks' choices")
-    for i, block in enumerate(m["choice"]):
-        where = f"mixed.choice[{i}]"
-        c.dict(where, block, _CHOICE_KEYS)
-        c.strings(f"{where}.cohorts", block["cohorts"], MAX_COHORTS, 64, names)
-        c.integer(f"{where}.n_variables", block["n_variables"], 1, N_VARIABLES)
-        c.integer(f"{where}.degree", block["degree"], 1, 2)
-        if not isinstance(block["symmetric"], bool):
-            c.fail(f"{where}.symmetric", block["symmetric"], "true or false")
-        c.number(f"{where}.penalty", block["penalty"], 0, 1e300, none=True)
-        c.integer(f"{where}.n_runners", block["n_runners"], 1, MAX_OBSERVATIONS)
-        if not (isinstance(block["cv"], str)
-                and re.fullmatch(r"leave-one-runner-out|[0-9]{1,4}-fold grouped", block["cv"])):
-            c.fail(f"{where}.cv", block["cv"], "'leave-one-runner-out' or 'K-fold grouped'")
-    if not isinstance(m["bands"], list) or len(m["bands"]) > len(names):
-        c.fail("mixed.bands", m["bands"], "a list of at most one band per cohort")
-    for i, band in enumerate(m["bands"]):
-        where = f"mixed.bands[{i}]"
-        c.dict(where, band, _BAND_KEYS)
-        c.choice(f"{where}.cohort", band["cohort"], names)
-        c.number(f"{where}.level", band["level"], 0, 1, open_low=True, open_high=True)
-        c.number(f"{where}.multiplier", band["multiplier"], 0, 1e6)
-        c.integer(f"{where}.n_residuals", band["n_residuals"], 2, MAX_OBSERVATIONS)
-        c.integer(f"{where}.n_runners", band["n_runners"], 1, MAX_OBSERVATIONS)
+def _check_parallel(c: _Checker, pa: dict, v2: bool) -> None:
+    """The parallel analysis's settings and count."""
+    c.dict("parallel", pa, ("n_retained", "quantile", "n_iter", "method", "n_observations",
+                            "n_variables", "random_state") + (("null",) if v2 else ()))
+    if v2:
+        c.choice("parallel.null", pa["null"], PA_NULLS)
+    c.integer("parallel.n_retained", pa["n_retained"], 0, MAX_OBSERVATIONS)
+    c.number("parallel.quantile", pa["quantile"], 0, 1, open_low=True, open_high=True)
+    c.integer("parallel.n_iter", pa["n_iter"], 1, MAX_PA_ITERATIONS)
+    c.choice("parallel.method", pa["method"], _PA_METHODS)
+    c.integer("parallel.n_observations", pa["n_observations"], 1, MAX_OBSERVATIONS)
+    c.integer("parallel.n_variables", pa["n_variables"], 1, MAX_SAMPLES * N_VARIABLES)
+    c.integer("parallel.random_state", pa["random_state"], 0, MAX_SEED, none=True)
+
+
+
+
+def _check_style(c: _Checker, block) -> None:
+    """The style model's block: what it was estimated from."""
+    c.dict("style", block, STYLE_KEYS)
+    c.integer("style.n_runners", block["n_runners"], 0, MAX_OBSERVATIONS)
+    c.integer("style.n_observations", block["n_observations"], 0, MAX_OBSERVATIONS)
+    if not isinstance(block["shrinkage"], list) or len(block["shrinkage"]) != 2:
+        c.fail("style.shrinkage", block["shrinkage"], "[runner, stride] intensities")
+    for v in block["shrinkage"]:
+        c.number("style.shrinkage", v, 0, 1)
+    c.choice("style.source", block["source"], STYLE_SOURCES)
+
+
+def style_arrays(gen) -> dict:
+    """The style model's arrays in a model file (format 4)."""
+    return {"style_runner_cov": gen.style_.runner_cov_,
+            "style_stride_cov": gen.style_.stride_cov_, "style_loadings": gen.style_loadings_}
+
+
+def style_meta(style) -> dict:
+    """The style model's metadata block (format 4)."""
+    return {"n_runners": style.n_runners_, "n_observations": style.n_observations_,
+            "shrinkage": list(style.shrinkage_), "source": style.source_}
+
+
+def style_from_file(arrays: dict, meta: dict):
+    """(StyleModel, its PCs (s, P)) of a file; an empty one (``available`` False) before
+    format 4."""
+    from ._style import StyleModel
+
+    if "style" not in meta:
+        return (StyleModel.empty(f"none (model file format {meta['format_version']})"),
+                np.zeros((0, arrays["V"].shape[1])))
+    out = StyleModel()
+    block = meta["style"]
+    out._set(arrays["style_runner_cov"], arrays["style_stride_cov"], block["shrinkage"],
+             block["n_runners"], block["n_observations"], block["source"])
+    return out, arrays["style_loadings"]
 
 
 def expected_arrays(meta: dict) -> dict[str, tuple]:
@@ -280,11 +297,15 @@ def expected_arrays(meta: dict) -> dict[str, tuple]:
         out.update({f"gender_table_{c}": ("g",) for c in meta["gender_table_columns"]})
     if meta["format_version"] >= 3:
         out.update(ARRAYS_V3)
-        if meta["parameters"]["regression"] == "mixed":
-            out.update(MIXED_ARRAYS)
-            for name in PLS_ARRAYS:
-                out.pop(name)
+    if meta["format_version"] >= 4:
+        out.update(ARRAYS_V4_STYLE)
+    out.update(_strategy(meta).arrays)
     return out
+
+
+def _strategy(meta: dict):
+    """The step-5 strategy of a file (formats 1 and 2 are the paper's PLS)."""
+    return REGRESSIONS[meta["parameters"].get("regression", "pls")]  # format 1-2: pls
 
 
 def check_header(name: str, shape: tuple, dtype: np.dtype, spec: tuple, dims: dict,
@@ -321,39 +342,27 @@ def check_values(arrays: dict, meta: dict, source: str) -> None:
             where = tuple(int(i) for i in np.argwhere(bad)[0])
             raise DataError(f"entry {name!r} holds {arr[where]!r} at {where}; expected finite "
                             "numbers: the file is damaged, refit and save it again", source)
-    mixed = meta.get("mixed") is not None
-    if mixed:
-        if arrays["cohort_offsets"].shape[0] != len(meta["mixed"]["cohorts"]) or \
-                arrays["band_half_width"].shape[0] != len(meta["mixed"]["bands"]):
-            raise DataError(f"cohort_offsets has {arrays['cohort_offsets'].shape[0]} rows and "
-                            f"band_half_width {arrays['band_half_width'].shape[0]} for "
-                            f"{len(meta['mixed']['cohorts'])} cohorts and "
-                            f"{len(meta['mixed']['bands'])} bands; expected one per entry",
-                            source)
-        if (arrays["band_half_width"] < 0).any():
-            raise DataError("entry 'band_half_width' holds negative widths; expected >= 0: "
-                            "the file is damaged, refit and save it again", source)
-    elif len(meta["anova_terms"]) != len(arrays["anova_component"]):
-        raise DataError(f"{len(meta['anova_terms'])} anova_terms for "
-                        f"{len(arrays['anova_component'])} ANOVA rows; expected one per row",
-                        source)
-    if not mixed and len(meta["factors"]) and len(arrays["x_mean"]) != len(
-            [f for f in meta["factors"] if f != "gender"]):
-        raise DataError(f"x_mean has {len(arrays['x_mean'])} entries for the factors "
-                        f"{meta['factors']}; expected one per continuous factor", source)
+    _strategy(meta).check_file(arrays, meta, source)
+    for name in ("style_runner_cov", "style_stride_cov"):
+        if name in arrays:
+            _check_covariance(name, arrays[name], source)
     if not arrays["observed"].any():
         raise DataError("entry 'observed' marks no variable as observed; expected at least one",
                         source)
 
 
+def _check_covariance(name: str, S: np.ndarray, source: str) -> None:
+    """A covariance matrix: symmetric and positive semi-definite (to rounding)."""
+    scale = float(np.abs(S).max()) if S.size else 0.0
+    tol = 1e-9 * max(scale, 1e-300)
+    if S.size and (np.abs(S - S.T).max() > tol or np.linalg.eigvalsh(S).min() < -1e-7 * scale):
+        raise DataError(f"entry {name!r} is not a covariance matrix (symmetric, positive "
+                        "semi-definite): the file is damaged, refit and save it again", source)
+
+
 def check_predictions(gen, source: str) -> None:
     """The stride durations the model predicts over its training range are plausible."""
-    ranges = gen.input_ranges_
-    corners = []
-    for name in ("age", "height_m", "weight_kg", "speed_m_s"):
-        lo, hi = ranges.get(name, (0.0, 0.0))
-        corners.append((lo, hi))
-    grid = np.array(np.meshgrid(*corners, (0.0, 1.0), indexing="ij")).reshape(5, -1).T
+    grid = box_grid(gen.input_ranges_)
     with np.errstate(over="ignore", invalid="ignore"):
         log_d = gen.duration_intercept_ + (grid * gen._kept_mask) @ gen.duration_coef_
         durations = np.exp(log_d)

@@ -44,8 +44,8 @@ from scipy.linalg import lapack
 
 from ._pca import as_matrix
 
-__all__ = ["parallel_analysis", "ParallelAnalysisResult", "random_spectra", "null_spectra",
-           "compare_with_random", "PA_NULLS"]
+__all__ = ["parallel_analysis", "clear_random_curves", "ParallelAnalysisResult",
+           "random_spectra", "null_spectra", "compare_with_random", "PA_NULLS"]
 
 _METHODS = ("covariance", "correlation")
 #: Null models of :func:`parallel_analysis` (see the module docstring).
@@ -427,6 +427,12 @@ def parallel_analysis(data, n_iter: int = 1000, quantile: float = 0.95, random_s
 _CURVES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 _CURVES_MAX = 32
 _CURVES_LOCK = threading.Lock()  # validation folds run in threads
+
+
+def clear_random_curves() -> None:
+    """Forget the remembered random curves of the identity null (benchmarks of a cold start)."""
+    with _CURVES_LOCK:
+        _CURVES.clear()
 
 
 def _identity_curves(n, p, n_iter, quantile, seed, method, n_top, progress):

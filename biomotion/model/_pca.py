@@ -14,6 +14,7 @@ import pandas as pd
 import scipy.linalg
 from sklearn.exceptions import NotFittedError
 
+from ..core._design import design_matrix
 from ..core._motion import Observations
 
 __all__ = ["MotionPCA", "NotFittedError", "as_matrix", "score_correlations"]
@@ -338,15 +339,9 @@ def score_correlations(pca: MotionPCA, obs: Observations,
     scores = pca.transform(obs)
     if n_components is not None:
         scores = scores[:, :int(n_components)]
-    meta = obs.meta
-    sex = meta["sex"].astype(str).str.strip().str.upper()
-    inputs = pd.DataFrame({
-        "age": pd.to_numeric(meta["age"], errors="coerce"),
-        "sex (1 = woman)": np.where(sex == "F", 1.0, np.where(sex == "M", 0.0, np.nan)),
-        "height_m": pd.to_numeric(meta["height_m"], errors="coerce"),
-        "weight_kg": pd.to_numeric(meta["weight_kg"], errors="coerce"),
-        "speed_m_s": pd.to_numeric(meta["speed_m_s"], errors="coerce"),
-    })
+    X = design_matrix(obs.meta)
+    inputs = pd.DataFrame({"age": X[:, 0], "sex (1 = woman)": X[:, 4], "height_m": X[:, 1],
+                           "weight_kg": X[:, 2], "speed_m_s": X[:, 3]})
     rows = {}
     for k in range(scores.shape[1]):
         alpha = pd.Series(scores[:, k])

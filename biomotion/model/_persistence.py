@@ -14,32 +14,34 @@ import zlib
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from ..core._errors import DataError
 from ._contact import ContactModel
-from ._generator import _PARAM_NAMES, BioMotionGenerator
+from ._generator import BioMotionGenerator
 from ..core._atomic import atomic_write
-from ._bands import PredictionBand
 from ._parallel import ParallelAnalysisResult
 from ._pca import MotionPCA, _check_fitted
-from ._regression import ScoreRegression
+from ._regressions import REGRESSIONS
 from ..core._limits import MAX_META_CHARS, MAX_MODEL_BYTES
 from ..core._skeleton import N_VARIABLES, VARIABLES
-from ._model_schema import ANOVA_COLUMNS as _ANOVA_NUM, check_header, \
-    check_meta, check_predictions, check_values, expected_arrays
+from ._sampling import set_style
+from ._model_schema import (PARAMETERS, PARAMETERS_V2, PARAMETERS_V3, PARAMETERS_V4,
+                            check_header, check_meta, check_predictions, check_values,
+                            expected_arrays, style_arrays, style_from_file, style_meta)
 
 __all__ = ["save_generator", "load_generator", "FORMAT_VERSION"]
 
 #: Version of the file layout written by :func:`save_generator` (2: the statistical choices
 #: pa_null, gender_test, pls_scale, the PCA's column scale, the runner-level gender table
 #: and the contact-timing model; 3: the regression (``pls`` or ``mixed``), the square term,
-#: and the mixed model's cohorts, choices and prediction bands).
-FORMAT_VERSION = 3
+#: and the mixed model's cohorts, choices and prediction bands; 4: each band's whole-curve
+#: multiplier, and the style model of sampled individuals, ``style_*`` arrays and the
+#: ``style`` metadata block).
+FORMAT_VERSION = 4
 _FORMAT = "biomotion-generator"
 # Parameters added in format 2, with the value that format-1 models were fitted with.
 _LEGACY_PARAMS = {"pa_null": "identity", "gender_test": "trial", "pls_scale": True,
-                  "regression": "pls", "band_level": 0.9}
+                  "regression": "pls", "band_level": 0.9, "style_components": "retained"}
 
 
 def save_generator(gen: BioMotionGenerator, path) -> None:
@@ -52,8 +54,8 @@ def save_generator(gen: BioMotionGenerator, path) -> None:
     path : str or Path
     """
     _check_fitted(gen, "affine_coef_")
-    pca, reg = gen.pca_, gen.regression_
-    mixed = gen.regression == "mixed"
+    pca = gen.pca_
+    step5_arrays, step5_meta = gen.step5_.to_file(gen)
     arrays = {
         "w0": pca.mean_, "V": pca.components_, "singular_values": pca.singular_values_,
         "explained_variance": pca.explained_variance_,
@@ -63,56 +65,29 @@ def save_generator(gen: BioMotionGenerator, path) -> None:
         "quadratic_coef": gen.quadratic_coef_,
         "duration_coef": gen.duration_coef_, "observed": gen.observed_,
         "pca_scale": pca.scale_,
-        **gen.contact_.to_arrays(),
+        **gen.contact_.to_arrays(), **step5_arrays, **style_arrays(gen),
     }
-    table = pd.DataFrame() if mixed else getattr(reg, "gender_table_", pd.DataFrame())
-    if mixed:
-        bands = [(name, band) for name, band in gen.bands_.items()]
-        arrays["cohort_offsets"] = gen.cohort_offsets_
-        arrays["band_half_width"] = (np.stack([b.half_width for _, b in bands]) if bands else
-                                     np.zeros((0, gen.n_samples_, N_VARIABLES)))
-        regression = {"max_pls_components": gen.max_pls_components,
-                      "r2_threshold": gen.r2_threshold, "alpha": gen.alpha,
-                      "gender_test": gen.gender_test, "scale": gen.pls_scale}
-        anova_terms = []
-        mixed_meta = {"cohorts": list(gen.cohorts_), "choice": gen.mixed_choice_,
-                      "bands": [{"cohort": name, "level": b.level, "multiplier": b.multiplier,
-                                 "n_residuals": b.n_residuals, "n_runners": b.n_runners}
-                                for name, b in bands]}
-    else:
-        arrays.update({
-            "B": reg.B_, "x_mean": reg.x_mean_, "intercept": reg.intercept_, "a": reg.a_,
-            "b": reg.b_, "n_pls_components": reg.n_pls_components_,
-            "r2_curves": reg.r2_curves_, "gender_pvalues": reg.gender_pvalues_})
-        for col in table.columns:
-            arrays[f"gender_table_{col}"] = table[col].to_numpy(dtype=float)
-        for col in _ANOVA_NUM:
-            arrays[f"anova_{col}"] = reg.anova_[col].to_numpy(dtype=float)
-        regression = {"max_pls_components": reg.max_pls_components,
-                      "r2_threshold": reg.r2_threshold, "alpha": reg.alpha,
-                      "gender_test": reg.gender_test, "scale": reg.scale}
-        anova_terms = reg.anova_["term"].tolist()
-        mixed_meta = None
     pa = gen.parallel_
     if pa is not None:
         arrays.update(pa_observed=pa.observed, pa_random=pa.random, pa_random_mean=pa.random_mean)
     meta = {
         "format": _FORMAT, "format_version": FORMAT_VERSION,
-        "parameters": {k: getattr(gen, k) for k in _PARAM_NAMES},
+        "parameters": {k: getattr(gen, k)
+                       for k in PARAMETERS + PARAMETERS_V2 + PARAMETERS_V3 + PARAMETERS_V4},
         "factors": list(gen.factors_), "notices": list(gen.notices_),
         "input_ranges": {k: list(v) for k, v in gen.input_ranges_.items()},
         "variables": list(VARIABLES), "n_samples": int(gen.n_samples_),
         "n_observations": int(pca.n_observations_), "total_variance": pca.total_variance_,
         "duration_intercept": gen.duration_intercept_, "duration_r2": gen.duration_r2_,
         "contact_source": gen.contact_.source_, "contact_n_fitted": gen.contact_.n_fitted_,
-        "regression": regression,
-        "gender_table_columns": list(table.columns),
-        "anova_terms": anova_terms,
+        "regression": {"max_pls_components": gen.max_pls_components,
+                       "r2_threshold": gen.r2_threshold, "alpha": gen.alpha,
+                       "gender_test": gen.gender_test, "scale": gen.pls_scale},
         "parallel": None if pa is None else {
             "n_retained": pa.n_retained, "quantile": pa.quantile, "n_iter": pa.n_iter,
             "method": pa.method, "n_observations": pa.n_observations,
             "n_variables": pa.n_variables, "random_state": pa.random_state, "null": pa.null},
-        "mixed": mixed_meta,
+        **step5_meta, "style": style_meta(gen.style_),
     }
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
     bad = [k for k, v in arrays.items() if v.dtype == object]
@@ -260,38 +235,6 @@ def _rebuild(arrays: dict, meta: dict) -> BioMotionGenerator:
     pca.n_components_ = int(arrays["V"].shape[0])
     pca.scale_ = arrays.get("pca_scale", np.ones_like(pca.mean_))  # format 1: unscaled
     gen.pca_ = pca
-    _rebuild_common(gen, arrays, meta)
-    if gen.regression == "mixed":
-        _rebuild_mixed(gen, arrays, meta["mixed"])
-        return gen
-    reg = ScoreRegression(**{"gender_test": params["gender_test"],
-                             "scale": params["pls_scale"], **meta["regression"]})
-    for name in ("B", "x_mean", "intercept", "a", "b", "r2_curves"):
-        setattr(reg, f"{name}_", arrays[name])
-    reg.n_pls_components_ = arrays["n_pls_components"].astype(int)
-    reg.gender_pvalues_ = arrays["gender_pvalues"]
-    anova = pd.DataFrame({c: arrays[f"anova_{c}"] for c in _ANOVA_NUM})
-    anova.insert(1, "term", meta["anova_terms"])
-    anova["component"] = anova["component"].astype(int)
-    reg.anova_ = anova
-    columns = meta.get("gender_table_columns")
-    if columns is None:  # written before the runner-level test: Table 2's p-values only
-        columns = ["component", "p_trial"] if len(anova) else []
-        arrays["gender_table_component"] = anova.loc[anova.term == "gender", "component"]
-        arrays["gender_table_p_trial"] = anova.loc[anova.term == "gender", "PR(>F)"]
-    reg.gender_table_ = pd.DataFrame({c: np.asarray(arrays[f"gender_table_{c}"], dtype=float)
-                                      for c in columns})
-    for col in ("component", "df_trial", "n_runners", "df_runner"):  # counts stored as floats
-        if col in reg.gender_table_:
-            reg.gender_table_[col] = reg.gender_table_[col].astype(int)
-    gen.regression_ = reg
-    gen._set_affine(arrays["affine_coef"], arrays["affine_intercept"],
-                    arrays.get("quadratic_coef"))
-    return gen
-
-
-def _rebuild_common(gen: BioMotionGenerator, arrays: dict, meta: dict) -> None:
-    """What every regression's generator holds: factors, ranges, duration, PA, cohorts."""
     gen.explained_variance_ratio_ = arrays["explained_variance_ratio"]
     gen.factors_ = list(meta["factors"])
     gen.notices_ = list(meta["notices"])
@@ -301,34 +244,22 @@ def _rebuild_common(gen: BioMotionGenerator, arrays: dict, meta: dict) -> None:
     gen.duration_coef_ = arrays["duration_coef"]
     gen.duration_intercept_ = float(meta["duration_intercept"])
     gen.duration_r2_ = float(meta["duration_r2"])
-    if "contact_coef" in arrays:
-        gen.contact_ = ContactModel.from_arrays(arrays["contact_coef"],
-                                                arrays["contact_intercept"],
-                                                meta["contact_source"], meta["contact_n_fitted"])
-    else:  # written before contact timing was modelled: the force-plate fallback
-        lo, hi = gen.input_ranges_.get("speed_m_s", (3.5, 3.5))
-        gen.contact_ = ContactModel().fit_fallback(np.array([lo, hi]),
-                                                   "speed_m_s" in gen.factors_)
+    gen.contact_ = _contact(arrays, meta, gen)
     pa = meta["parallel"]
     gen.parallel_ = None if pa is None else ParallelAnalysisResult(
         observed=arrays["pa_observed"], random=arrays["pa_random"],
         random_mean=arrays["pa_random_mean"], **pa)
-    gen.band_, gen.bands_ = None, {}
-    gen.cohorts_ = ("",)
-    gen.cohort_offsets_ = np.zeros((1, N_VARIABLES))
+    gen._adopt(REGRESSIONS[gen.regression].from_file(params, arrays, meta, gen.observed_))
+    gen._set_affine(arrays["affine_coef"], arrays["affine_intercept"],
+                    arrays.get("quadratic_coef"))
+    set_style(gen, *style_from_file(arrays, meta))
+    return gen
 
 
-def _rebuild_mixed(gen: BioMotionGenerator, arrays: dict, mixed: dict) -> None:
-    """The mixed model's generator: its map, cohorts, choices and bands (not its fit)."""
-    gen.regression_ = None  # the fitted MixedCycleModel is not stored: refit to inspect it
-    gen.cohorts_ = tuple(mixed["cohorts"])
-    gen.cohort_offsets_ = arrays["cohort_offsets"]
-    gen.mixed_choice_ = [dict(block) for block in mixed["choice"]]
-    for info, width in zip(mixed["bands"], arrays["band_half_width"]):
-        q = float(info["multiplier"])
-        gen.bands_[info["cohort"]] = PredictionBand(
-            level=float(info["level"]), half_width=width,
-            scale=width / q if q > 0 else np.zeros_like(width), multiplier=q,
-            n_residuals=int(info["n_residuals"]), n_runners=int(info["n_runners"]))
-    gen.band_ = gen.bands_.get(gen.cohorts_[0])
-    gen._set_affine(arrays["affine_coef"], arrays["affine_intercept"], arrays["quadratic_coef"])
+def _contact(arrays: dict, meta: dict, gen: BioMotionGenerator) -> ContactModel:
+    if "contact_coef" in arrays:
+        return ContactModel.from_arrays(arrays["contact_coef"], arrays["contact_intercept"],
+                                        meta["contact_source"], meta["contact_n_fitted"])
+    # written before contact timing was modelled: the force-plate fallback
+    lo, hi = gen.input_ranges_.get("speed_m_s", (3.5, 3.5))
+    return ContactModel().fit_fallback(np.array([lo, hi]), "speed_m_s" in gen.factors_)

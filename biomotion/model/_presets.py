@@ -3,11 +3,14 @@
 Every statistical choice of :class:`BioMotionGenerator` is an explicit
 parameter; a preset names one consistent set of them, so that "the paper's
 method" (what the app's paper pages explain) stays reproducible while the
-default moves on.  A preset is one entry of :data:`PRESETS`; adding a model
-(e.g. the best one under leave-one-runner-out) is adding an entry.
+default moves on.  A preset is one entry of :data:`PRESETS`; adding a model is
+adding an entry.  :data:`DEFAULT_PRESET` is the constructor's defaults, and
+what the command line, the app and :func:`biomotion.validate` use unless told
+otherwise.
 
 Use ``BioMotionGenerator.from_preset("paper")``, ``validate(obs, "loso",
-preset="paper")`` or ``biomotion fit --preset paper``.
+preset="paper")`` or ``biomotion fit --preset paper``.  (The ``pls-runner``
+preset was called ``default`` before the mixed model became the default.)
 """
 
 from __future__ import annotations
@@ -37,8 +40,15 @@ class Preset:
     params: dict = field(default_factory=dict)
 
 
-#: Every preset by name.  ``"default"`` is the constructor's defaults.
+#: Every preset by name.
 PRESETS: dict[str, Preset] = {p.name: p for p in (
+    Preset("mixed",
+           "beyond the paper, and the default (docs/validation.md for how it compares): a "
+           "mixed model of the cycles with speed effects within runners and the runner-level "
+           "inputs (height, weight, age, sex) shrunk, its penalty, the degree of the speed "
+           "effect and bilateral symmetry chosen by leave-one-runner-out CV on the cohort in "
+           "use, with a 90 % prediction band",
+           {"regression": "mixed"}),
     Preset("paper",
            "the paper's method as published: covariance PCA with Horn's parallel analysis "
            "against i.i.d. N(0, 1) data (1000 iterations, 95th percentile), PLS on "
@@ -49,26 +59,20 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
             "r2_threshold": 0.01, "alpha": 0.05, "pls_cv": "loo", "select_inputs": False,
             "gender_test": "trial", "pls_scale": True, "random_state": 0,
             "regression": "pls"}),
-    Preset("default",
+    Preset("pls-runner",
            "the paper's method with gender terms only where a runner-level test (residuals "
            "averaged per runner) is significant: sex varies between runners, not between a "
            "runner's trials",
-           {}),
+           {"regression": "pls", "gender_test": "runner"}),
     Preset("matched",
-           "as the default, with a parallel-analysis null that matches the raw-unit PCA "
+           "as pls-runner, with a parallel-analysis null that matches the raw-unit PCA "
            "(normal data with the observed column variances, 200 iterations); it is "
            "simulated from the data, so every validation fold simulates it again",
-           {"pa_null": "variances", "pa_iterations": 200, "gender_test": "runner"}),
-    Preset("mixed",
-           "beyond the paper, the best under leave-one-runner-out on every cohort measured "
-           "(docs/validation.md): a mixed model of the cycles with speed effects within "
-           "runners and the runner-level inputs (height, weight, age, sex) shrunk, its "
-           "penalty, the degree of the speed effect and bilateral symmetry chosen by "
-           "leave-one-runner-out CV on the cohort in use, with a 90 % prediction band",
-           {"regression": "mixed"}),
+           {"regression": "pls", "pa_null": "variances", "pa_iterations": 200,
+            "gender_test": "runner"}),
 )}
 
-#: The preset ``biomotion fit`` uses unless told otherwise.
+#: The preset of the constructor's defaults, the command line, the app and ``validate``.
 DEFAULT_PRESET = "mixed"
 
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 from scipy import stats
-from sklearn.cross_decomposition import PLSRegression
 
 from ._pca import _check_fitted
 

@@ -30,6 +30,8 @@ reported with :class:`UnusedInputWarning`, naming the input and why.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from ..core._skeleton import N_VARIABLES, VARIABLES
@@ -72,6 +74,7 @@ class RomLimiter:
         self.hi = np.tile(hi, n_samples)
 
     def inside(self, flat: np.ndarray) -> bool:
+        """Whether a flat cycle (N * 72,), or every row of a batch (m, N * 72), is inside."""
         return not ((flat < self.lo).any() or (flat > self.hi).any())
 
     def scale(self, flat: np.ndarray, mean: np.ndarray) -> tuple[float, int]:
@@ -90,6 +93,33 @@ class RomLimiter:
         s = float(bound[j])
         return (1.0, -1) if s >= 1.0 else (max(s, 0.0), j)
 
+    def limit(self, flat: np.ndarray, mean: np.ndarray) -> tuple[float, int]:
+        """The policy on one flat cycle, in place: ``(s, binding column)``, ``(1.0, -1)`` when
+        it was inside (see :meth:`scale`; values the mean puts outside are clipped)."""
+        if self.inside(flat):
+            return 1.0, -1
+        s, j = self.scale(flat, mean)
+        flat[:] = np.clip(mean + s * (flat - mean), self.lo, self.hi)
+        return s, j
+
+
+def limit_pose(limiter: RomLimiter, flat: np.ndarray, mean: np.ndarray) -> tuple[float, str]:
+    """The policy on one synthesised cycle, in place, with a warning naming the joint.
+
+    Returns ``(s, variable)``; ``(1.0, "")`` when the cycle was inside the table.
+    """
+    before = flat.copy()
+    s, j = limiter.limit(flat, mean)
+    if j < 0:
+        return 1.0, ""
+    name = VARIABLES[j % N_VARIABLES]
+    warnings.warn(f"the predicted pose leaves the range of motion ({name} = {before[j]:.1f} "
+                  f"deg at phase {j // N_VARIABLES / (flat.size // N_VARIABLES):.2f}; limits "
+                  f"{limiter.lo[j]:g} to {limiter.hi[j]:g} deg): the PC scores are shrunk to "
+                  f"{100 * s:.0f} % of their predicted deviation from the mean cycle",
+                  RangeOfMotionWarning, stacklevel=3)
+    return s, name
+
 
 def limit_range_of_motion(cycles: np.ndarray, mean: np.ndarray, limits=ROM_LIMITS):
     """Shrink each cycle towards ``mean`` until it lies within the range-of-motion table.
@@ -97,7 +127,7 @@ def limit_range_of_motion(cycles: np.ndarray, mean: np.ndarray, limits=ROM_LIMIT
     Parameters
     ----------
     cycles : ndarray, shape (m, N, 72) or (N, 72)
-        Predicted cycles (e.g. ``BioMotionGenerator.predict``).
+        Predicted cycles (e.g. ``BioMotionGenerator.predict(..., range_of_motion=False)``).
     mean : ndarray, shape (N, 72)
         The mean cycle ``w0`` (``gen.pca_.mean_``).
     limits : mapping of str to (low, high), optional
@@ -118,10 +148,6 @@ def limit_range_of_motion(cycles: np.ndarray, mean: np.ndarray, limits=ROM_LIMIT
     limiter = RomLimiter(n, limits)
     mu = np.asarray(mean, dtype=float).reshape(-1)
     out = c.reshape(m, -1).copy()
-    scale = np.ones(m)
-    for i in range(m):
-        if not limiter.inside(out[i]):
-            scale[i] = limiter.scale(out[i], mu)[0]
-            out[i] = np.clip(mu + scale[i] * (out[i] - mu), limiter.lo, limiter.hi)
+    scale = np.array([limiter.limit(row, mu)[0] for row in out])
     out = out.reshape(c.shape)
     return (out[0], scale) if single else (out, scale)

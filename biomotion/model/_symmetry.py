@@ -17,10 +17,11 @@ never mixes one runner's data into another's (cross-validation stays honest).
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 from ..core._skeleton import VARIABLES
 
-__all__ = ["mirror_cycles", "symmetrise"]
+__all__ = ["mirror_cycles", "symmetrise", "left_strike_phases"]
 
 
 def _mirror_map() -> tuple[np.ndarray, np.ndarray]:
@@ -40,14 +41,18 @@ def _mirror_map() -> tuple[np.ndarray, np.ndarray]:
 MIRROR_INDEX, MIRROR_SIGN = _mirror_map()
 
 
-def _shift(W: np.ndarray, samples: float) -> np.ndarray:
-    """Periodic shift along axis -2 by a (fractional) number of samples: out[t] = W[t + s]."""
+def _shift(W: np.ndarray, samples) -> np.ndarray:
+    """Periodic shift along axis -2 by a (fractional) number of samples: out[t] = W[t + s].
+
+    ``samples``: one shift, or one per leading row of ``W`` (shape (n,) for W (n, N, p)).
+    """
     N = W.shape[-2]
-    if float(samples).is_integer():
-        return np.roll(W, -int(samples), axis=-2)
+    s = np.asarray(samples, dtype=float)
+    if s.ndim == 0 and float(s).is_integer():
+        return np.roll(W, -int(s), axis=-2)
     k = np.fft.rfftfreq(N) * N
-    spectrum = np.fft.rfft(W, axis=-2) * np.exp(2j * np.pi * k * samples / N)[:, None]
-    return np.fft.irfft(spectrum, n=N, axis=-2)
+    phase = np.exp(2j * np.pi * np.multiply.outer(s, k) / N)[..., :, None]  # (..., K, 1)
+    return np.fft.irfft(np.fft.rfft(W, axis=-2) * phase, n=N, axis=-2)
 
 
 def mirror_cycles(W, left_strike_phase: float = 0.5) -> np.ndarray:
@@ -57,21 +62,40 @@ def mirror_cycles(W, left_strike_phase: float = 0.5) -> np.ndarray:
     ----------
     W : ndarray, shape (..., N, 72)
         Strides from right foot strike (phase 0).
-    left_strike_phase : float
+    left_strike_phase : float or ndarray of shape (n,)
         Phase of the left foot strike within the stride (0.5 for a symmetric
-        gait; the cohort's mean where it is measured); the mirrored stride
-        starts there.  A fractional number of samples is shifted by Fourier
-        interpolation.
+        gait; each stride's own where it is measured, see
+        :func:`left_strike_phases`); the mirrored stride starts there.  A
+        fractional number of samples is shifted by Fourier interpolation.
 
     Returns
     -------
     ndarray, same shape
     """
     W = np.asarray(W, dtype=float)
-    if not 0 < left_strike_phase < 1:
+    phase = np.asarray(left_strike_phase, dtype=float)
+    if not np.all((0 < phase) & (phase < 1)):
         raise ValueError(f"left_strike_phase={left_strike_phase!r}; expected a fraction of the "
                          "stride in (0, 1)")
-    return _shift(W[..., MIRROR_INDEX] * MIRROR_SIGN, left_strike_phase * W.shape[-2])
+    return _shift(W[..., MIRROR_INDEX] * MIRROR_SIGN, phase * W.shape[-2])
+
+
+def left_strike_phases(meta, n: int | None = None) -> np.ndarray:
+    """Each stride's left-strike phase for :func:`symmetrise`, shape (n,).
+
+    The stride's own measured ``left_strike_phase``; where it is unknown, the
+    mean of the same runner's measured strides; else 0.5.  Never another
+    runner's, so that symmetrising a cross-validation's training rows uses
+    nothing of the held-out runner's.
+    """
+    n = len(meta) if n is None else n
+    if meta is None or "left_strike_phase" not in meta:
+        return np.full(n, 0.5)
+    phase = pd.to_numeric(meta["left_strike_phase"], errors="coerce").to_numpy(float)
+    ok = np.isfinite(phase) & (phase > 0) & (phase < 1)
+    runner = pd.Series(np.where(ok, phase, np.nan)).groupby(
+        np.asarray(meta["subject"].astype(str))).transform("mean").to_numpy(float)
+    return np.where(ok, phase, np.where(np.isfinite(runner), runner, 0.5))
 
 
 def symmetrise(W, observed, weight: float = 0.5, left_strike_phase: float = 0.5) -> np.ndarray:
@@ -85,7 +109,7 @@ def symmetrise(W, observed, weight: float = 0.5, left_strike_phase: float = 0.5)
         returned unchanged.
     weight : float
         Weight of the mirrored stride, 0 (none) to 0.5 (full symmetry).
-    left_strike_phase : float
+    left_strike_phase : float or ndarray of shape (n,)
         See :func:`mirror_cycles`.
 
     Returns

@@ -29,8 +29,6 @@ __all__ = [
     "check_range_of_motion", "rom_table", "ROM_LIMITS", "ROM_MARGIN_DEG",
 ]
 
-#: Root travel speed (m/s) below which a trial is taken as treadmill running.
-MIN_TRAVEL_SPEED = 0.3
 #: Quiet standing: smoothed angular speed of every rotation below this (deg/s).
 STILL_DEG_S = 20.0
 #: Minimum standing period (s) accepted as a reference (docs/architecture.md).
@@ -132,12 +130,9 @@ def estimate_heading(motion) -> tuple[float, str]:
     (root travel >= 0.3 m/s): the least-squares horizontal velocity of the
     root.  Treadmill: the mean horizontal direction of the pelvis' forward axis.
     """
-    t = motion.times
-    xz = motion.values[:, [0, 2]]
-    if motion.n_frames >= 2:
-        velocity = np.polyfit(t, xz, 1)[0]
-        if np.hypot(*velocity) >= MIN_TRAVEL_SPEED:
-            return float(np.degrees(np.arctan2(-velocity[1], velocity[0]))), "root travel"
+    if motion.is_overground():
+        velocity = motion.travel_velocity()
+        return float(np.degrees(np.arctan2(-velocity[1], velocity[0]))), "root travel"
     forward = Rotation.from_euler(ROTATION_AXES.upper(), motion.values[:, _PELVIS_ROT],
                                   degrees=True).apply([1.0, 0.0, 0.0])
     fx, fz = forward[:, 0].mean(), forward[:, 2].mean()

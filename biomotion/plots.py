@@ -1,5 +1,9 @@
 """Plotly figures of each step of the method, shared by the app and the notebooks.
 
+This module imports plotly, so ``import biomotion`` does not import it: the
+library runs without plotly, and ``biomotion.fig_*`` (or ``biomotion.plots``)
+imports this module on first use.
+
 Every builder takes plain arrays or biomotion containers and returns a
 ``plotly.graph_objects.Figure``; none of them fits anything.  Figures are built
 from dicts (one validation pass when plotly wraps them) because the app rebuilds
@@ -12,6 +16,7 @@ keeps the scene right-handed.
 
 from __future__ import annotations
 
+import html
 from collections.abc import Sequence
 from functools import lru_cache
 
@@ -36,6 +41,7 @@ __all__ = [
     "skeleton_points",
     "foot_contacts",
     "CAMERAS",
+    "fig_crowd_animation",
     "PrebuiltFigure",
 ]
 
@@ -108,6 +114,13 @@ def _unit_and_sign(variable: str) -> str:
     return variable_label(variable)[len(variable_name(variable)) + 2:-1]
 
 
+def _plain(text) -> str:
+    """Text from data (names, file names) shown as written: plotly renders pseudo-HTML
+    (``<a href>``, ``<b>``, ``<br>``) in names, hover text and titles, and decodes entities,
+    so ``&``, ``<`` and ``>`` become entities."""
+    return html.escape(str(text), quote=False)
+
+
 def _file_name(source) -> str:
     return str(source).replace("\\", "/").rstrip("/").rsplit("/", 1)[-1]
 
@@ -149,10 +162,10 @@ def fig_angle_curves(obs: Observations, variable: str = "RightLowerLeg.z",
         traces.append({
             "type": "scatter", "mode": "lines", "x": x_closed, "y": np.append(y, y[0]),
             "line": {"color": colour, "width": 1.2}, "opacity": 0.7,
-            "name": group or f"{meta['subject']}/{meta['trial']}",
+            "name": _plain(group or f"{meta['subject']}/{meta['trial']}"),
             "legendgroup": group, "showlegend": bool(group) and group not in
             {t["legendgroup"] for t in traces},
-            "hovertext": f"{meta['subject']} / {meta['trial']}", "hoverinfo": "text+y",
+            "hovertext": _plain(f"{meta['subject']} / {meta['trial']}"), "hoverinfo": "text+y",
         })
     layout = {
         "title": {"text": f"{variable_name(variable)}: {len(rows)} observation(s)"},
@@ -220,8 +233,8 @@ def fig_strides(motion: Motion, strikes_s, candidates: pd.DataFrame | None = Non
                        "line": {"color": "#d62728", "dash": dash, "width": 1}})
     layout = {
         # The file name only: a source is often a path on the server.
-        "title": {"text": f"{_file_name(motion.source) or 'trial'}: {variable_name(variable)} "
-                          "with foot strikes"},
+        "title": {"text": f"{_plain(_file_name(motion.source)) or 'trial'}: "
+                          f"{variable_name(variable)} with foot strikes"},
         "xaxis": {"title": {"text": "time (s)"}},
         "yaxis": {"title": {"text": variable_label(variable)}},
         "shapes": shapes, "margin": {"t": 50, "r": 10},
@@ -243,7 +256,8 @@ def fig_explained_variance(ratio, n_retained: int | None = None, max_components:
     ratio = np.asarray(ratio, float)[:max_components]
     k = np.arange(1, len(ratio) + 1)
     traces = [
-        {"type": "bar", "x": k, "y": 100 * ratio, "name": "per PC", "marker": {"color": "#1f77b4"}},
+        {"type": "bar", "x": k, "y": 100 * ratio, "name": "per PC",
+         "marker": {"color": "#1f77b4"}},
         {"type": "scatter", "mode": "lines+markers", "x": k, "y": 100 * np.cumsum(ratio),
          "name": "cumulative", "line": {"color": "#d62728"}},
     ]
@@ -597,8 +611,33 @@ def fig_skeleton_animation(motions: Motion | Sequence[Motion], *, labels: Sequen
     heights = ([height_m] * len(motions) if np.ndim(height_m) == 0 else list(height_m))
     frame_ms = 1000.0 * motions[0].frame_time
     step = max(1, int(np.ceil(min_frame_ms / frame_ms - 1e-9)))
-    n_frames = min(m.n_frames for m in motions)
-    keep = np.arange(0, n_frames, step)
+    keep = np.arange(0, min(m.n_frames for m in motions), step)
+    pts, feet = _runner_points(motions, heights, keep, contacts)
+    dark = display == "points"
+    shapes = _point_lights(pts).astype(np.float32) if dark else _chains(pts)
+    n_dynamic = len(motions)
+    statics, scenes, annotations = _runner_scenes(pts, labels, dark, camera, grid_m)
+    # Frames update only the moving traces (runners, then contacts); floors stay.
+    moving = list(range(n_dynamic * (2 if contacts else 1)))
+    frames = [{"name": str(f), "data": _runner_traces(shapes[:, f], feet, f, dark, dot_size),
+               "traces": moving} for f in range(len(keep))]
+    layout = {
+        "title": {"text": title}, **scenes, "showlegend": False, "annotations": annotations,
+        "height": figure_height, "margin": {"l": 0, "r": 0, "t": 40 if title else 10, "b": 0},
+        # Keeps the user's camera when the app sends a new runner.
+        "uirevision": "runner",
+        "paper_bgcolor": "black" if dark else "white",
+        "font": {"color": "white" if dark else "#222"},
+        "updatemenus": _runner_menus(len(keep), frame_ms * step, loops, n_dynamic, dark),
+    }
+    data = _runner_traces(shapes[:, 0], feet, 0, dark, dot_size) + statics
+    return PrebuiltFigure({"data": data, "layout": layout, "frames": frames})
+
+
+def _runner_points(motions: list[Motion], heights: list, keep: np.ndarray, contacts: bool
+                   ) -> tuple[np.ndarray, list]:
+    """Scene points of each motion's kept frames, shape (n_motions, n_kept, 30, 3) (23
+    joints, 5 end sites, 2 heels), and each motion's :func:`foot_contacts` (None without)."""
     pts, feet = [], []
     for m, h in zip(motions, heights):
         skel = m.skeleton if m.skeleton is not None else Skeleton.from_height(float(h))
@@ -606,44 +645,51 @@ def fig_skeleton_animation(motions: Motion | Sequence[Motion], *, labels: Sequen
         pts.append(np.concatenate([skeleton_points(None, skel, transforms=transforms),
                                    _heels(skel, transforms)], axis=1))
         feet.append(foot_contacts(None, skel, transforms=transforms) if contacts else None)
-    pts = np.stack(pts)  # (n_motions, n_kept, 30, 3): 23 joints, 5 end sites, 2 heels
-    dark = display == "points"
-    shapes = _point_lights(pts).astype(np.float32) if dark else _chains(pts)
-    n_dynamic = len(motions)
+    return np.stack(pts), feet
 
-    def frame_traces(f: int) -> list[dict]:
-        traces = []
-        for k in range(n_dynamic):
-            p = shapes[k, f]
-            trace = {"type": "scatter3d", "x": p[:, 0], "y": p[:, 1], "z": p[:, 2],
-                     "scene": _scene(k), "hoverinfo": "skip"}
-            if dark:
-                trace.update(mode="markers", marker={"size": dot_size, "color": "white"})
-            else:
-                trace.update(mode="lines+markers",
-                             marker={"size": max(2.0, dot_size / 2), "color": "#1f3b73"},
-                             line={"color": _PALETTE[k % len(_PALETTE)], "width": 7})
-            traces.append(trace)
-        if contacts:
-            for k in range(n_dynamic):
-                c = feet[k][f].astype(np.float32)
-                traces.append({"type": "scatter3d", "mode": "markers", "x": c[:, 0],
-                               "y": c[:, 1], "z": c[:, 2], "scene": _scene(k),
-                               "marker": {"size": 9, "color": ["#ff7f0e", "#2ca02c"],
-                                          "symbol": "circle", "opacity": 0.9},
-                               "hoverinfo": "skip"})
-        return traces
 
-    # One scale for every scene: the largest runner's extent, centred on each;
-    # the box fits the body closely so that the runner fills the view.
+def _runner_traces(shapes: np.ndarray, feet: list, f: int, dark: bool, dot_size: float
+                   ) -> list[dict]:
+    """The moving traces of frame ``f``: each runner (``shapes``: (n_motions, n_points, 3)),
+    then each runner's footprints when ``feet`` has them."""
+    traces = []
+    for k, p in enumerate(shapes):
+        trace = {"type": "scatter3d", "x": p[:, 0], "y": p[:, 1], "z": p[:, 2],
+                 "scene": _scene(k), "hoverinfo": "skip"}
+        if dark:
+            trace.update(mode="markers", marker={"size": dot_size, "color": "white"})
+        else:
+            trace.update(mode="lines+markers",
+                         marker={"size": max(2.0, dot_size / 2), "color": "#1f3b73"},
+                         line={"color": _PALETTE[k % len(_PALETTE)], "width": 7})
+        traces.append(trace)
+    for k, contact in enumerate(feet):
+        if contact is None:
+            continue
+        c = contact[f].astype(np.float32)
+        traces.append({"type": "scatter3d", "mode": "markers", "x": c[:, 0],
+                       "y": c[:, 1], "z": c[:, 2], "scene": _scene(k),
+                       "marker": {"size": 9, "color": ["#ff7f0e", "#2ca02c"],
+                                  "symbol": "circle", "opacity": 0.9},
+                       "hoverinfo": "skip"})
+    return traces
+
+
+def _runner_scenes(pts: np.ndarray, labels: Sequence[str], dark: bool, camera: str,
+                   grid_m: float) -> tuple[list[dict], dict, list[dict]]:
+    """Each runner's 3-D scene: (floor and grid traces, scene layouts by name, labels).
+
+    One scale for every scene: the largest runner's extent, centred on each; the
+    box fits the body closely so that the runner fills the view.
+    """
     lo = pts.min(axis=(1, 2))
     hi = pts.max(axis=(1, 2))
     half = max(float(np.max((hi - lo)[:, :2])) / 2 + 0.15, 0.8)
     top = float(hi[:, 2].max()) + 0.08
     statics, scenes, annotations = [], {}, []
     grid_colour = "#555" if dark else "#b0b0b0"
-    width = 1.0 / n_dynamic
-    for k in range(n_dynamic):
+    width = 1.0 / len(pts)
+    for k in range(len(pts)):
         centre = (lo[k] + hi[k]) / 2
         rng = [[float(centre[i] - half), float(centre[i] + half)] for i in range(2)]
         rng.append([0.0, top])
@@ -667,13 +713,15 @@ def fig_skeleton_animation(motions: Motion | Sequence[Motion], *, labels: Sequen
             annotations.append({"text": str(labels[k]), "x": (k + 0.5) * width, "y": 0.99,
                                 "xref": "paper", "yref": "paper", "showarrow": False,
                                 "yanchor": "top", "font": {"size": 15}})
-    # Frames update only the moving traces (runners, then contacts); floors stay.
-    moving = list(range(n_dynamic * (2 if contacts else 1)))
-    frames = [{"name": str(f), "data": frame_traces(f), "traces": moving}
-              for f in range(len(keep))]
-    duration_ms = frame_ms * step
+    return statics, scenes, annotations
+
+
+def _runner_menus(n_frames: int, duration_ms: float, loops: int, n_scenes: int, dark: bool
+                  ) -> list[dict]:
+    """Play/pause buttons (the ``n_frames`` frames queued ``loops`` times, each shown
+    ``duration_ms``) and one camera button per :data:`CAMERAS` preset for every scene."""
     play = {"label": "▶ play", "method": "animate",
-            "args": [[str(f) for f in range(len(keep))] * int(loops),
+            "args": [[str(f) for f in range(n_frames)] * int(loops),
                      {"frame": {"duration": duration_ms, "redraw": True}, "mode": "immediate",
                       "transition": {"duration": 0}, "fromcurrent": False}]}
     pause = {"label": "❚❚ pause", "method": "animate",
@@ -681,23 +729,106 @@ def fig_skeleton_animation(motions: Motion | Sequence[Motion], *, labels: Sequen
                                "transition": {"duration": 0}}]}
     views = [{"label": name, "method": "relayout",
               "args": [{f"{_scene(k)}.camera": _fast_copy(cam)
-                        for k in range(n_dynamic)}]} for name, cam in CAMERAS.items()]
+                        for k in range(n_scenes)}]} for name, cam in CAMERAS.items()]
     button_style = {"type": "buttons", "showactive": False, "direction": "left",
                     "yanchor": "bottom", "y": 0.0, "pad": {"l": 4, "b": 4},
                     "bgcolor": "#444" if dark else "#f0f0f0",
                     "font": {"color": "white" if dark else "#222"}}
-    layout = {
-        "title": {"text": title}, **scenes, "showlegend": False, "annotations": annotations,
-        "height": figure_height, "margin": {"l": 0, "r": 0, "t": 40 if title else 10, "b": 0},
-        # Keeps the user's camera when the app sends a new runner.
-        "uirevision": "runner",
-        "paper_bgcolor": "black" if dark else "white",
-        "font": {"color": "white" if dark else "#222"},
-        "updatemenus": [{**button_style, "x": 0.0, "xanchor": "left", "buttons": [play, pause]},
-                        {**button_style, "x": 1.0, "xanchor": "right", "buttons": views}],
-    }
-    data = frame_traces(0) + statics
-    return PrebuiltFigure({"data": data, "layout": layout, "frames": frames})
+    return [{**button_style, "x": 0.0, "xanchor": "left", "buttons": [play, pause]},
+            {**button_style, "x": 1.0, "xanchor": "right", "buttons": views}]
+
+
+def fig_crowd_animation(motions: Sequence[Motion], *, display: str = "points",
+                        dot_size: float = 5.0, columns: int = 5,
+                        spacing_m: tuple[float, float] = (1.6, 1.1), loops: int = 100,
+                        title: str = "", figure_height: int = 640,
+                        min_frame_ms: float = 25.0, camera: str = "3/4",
+                        grid_m: float = 0.5) -> "PrebuiltFigure":
+    """A crowd of runners in one 3-D scene, in rows of ``columns``, looping together.
+
+    Like :func:`fig_skeleton_animation` for up to a few dozen runners: one
+    scene (a browser has a handful of 3-D contexts, not twenty), runner ``k``
+    placed ``spacing_m`` (forward, lateral) apart on a grid; the motions share
+    their frame count and frame time (the first one's is used), so each should
+    hold whole cycles over the same duration to loop seamlessly.
+
+    Parameters
+    ----------
+    motions : sequence of Motion
+        Values shape (n_frames, 72), each running in place (its progression
+        taken out).
+    display : {"points", "skeleton"}
+        Point lights (15 white dots on black per runner) or bones and joints.
+    columns : int
+        Runners per row.
+    spacing_m : (float, float)
+        Forward and lateral distance between neighbours (m).
+    """
+    if display not in ("skeleton", "points"):
+        raise ValueError(f"display={display!r}; expected 'skeleton' or 'points'")
+    if camera not in CAMERAS:
+        raise ValueError(f"camera={camera!r}; expected one of {sorted(CAMERAS)}")
+    motions = list(motions)
+    if not motions:
+        raise ValueError("no motion to animate; give at least one Motion")
+    frame_ms = 1000.0 * motions[0].frame_time
+    step = max(1, int(np.ceil(min_frame_ms / frame_ms - 1e-9)))
+    keep = np.arange(0, min(m.n_frames for m in motions), step)
+    pts = []
+    for k, m in enumerate(motions):
+        skel = m.skeleton if m.skeleton is not None else Skeleton.from_height(1.75)
+        transforms = skel.global_transforms(m.values[keep])
+        p = np.concatenate([skeleton_points(None, skel, transforms=transforms),
+                            _heels(skel, transforms)], axis=1)
+        row, col = divmod(k, int(columns))
+        p[..., 0] += col * spacing_m[0] - p[..., 0].mean()  # each centred on its place
+        p[..., 1] -= row * spacing_m[1]
+        pts.append(p)
+    pts = np.stack(pts)
+    dark = display == "points"
+    shapes = _point_lights(pts).astype(np.float32) if dark else _chains(pts)
+
+    def frame_trace(f: int) -> dict:
+        p = shapes[:, f].reshape(-1, 3) if dark else np.concatenate(
+            [np.vstack([s, [[np.nan] * 3]]) for s in shapes[:, f]])
+        trace = {"type": "scatter3d", "x": p[:, 0], "y": p[:, 1], "z": p[:, 2],
+                 "scene": "scene", "hoverinfo": "skip"}
+        if dark:
+            trace.update(mode="markers", marker={"size": dot_size, "color": "white"})
+        else:
+            trace.update(mode="lines+markers",
+                         marker={"size": max(2.0, dot_size / 2), "color": "#1f3b73"},
+                         line={"color": _PALETTE[0], "width": 5})
+        return trace
+
+    lo = pts.reshape(-1, 3).min(axis=0) - 0.3
+    hi = pts.reshape(-1, 3).max(axis=0) + 0.3
+    top = float(hi[2]) + 0.05
+    gx, gy = [float(lo[0]), float(hi[0])], [float(lo[1]), float(hi[1])]
+    statics = [{"type": "mesh3d", "x": [gx[0], gx[1], gx[1], gx[0]],
+                "y": [gy[0], gy[0], gy[1], gy[1]], "z": [0, 0, 0, 0], "i": [0, 0], "j": [1, 2],
+                "k": [2, 3], "color": "#333" if dark else "#e4e4e4", "opacity": 0.6,
+                "hoverinfo": "skip", "showscale": False, "scene": "scene"},
+               {**_floor_grid(gx, gy, grid_m, "#555" if dark else "#b0b0b0"), "scene": "scene"}]
+    axis = {"showbackground": False, "showticklabels": False, "title": {"text": ""},
+            "showgrid": False, "zeroline": False, "showspikes": False}
+    extent = max(gx[1] - gx[0], gy[1] - gy[0], top)
+    scene = {"xaxis": {**axis, "range": gx}, "yaxis": {**axis, "range": gy},
+             "zaxis": {**axis, "range": [0.0, top]}, "aspectmode": "manual",
+             "aspectratio": {"x": (gx[1] - gx[0]) / extent, "y": (gy[1] - gy[0]) / extent,
+                             "z": top / extent},
+             "camera": _fast_copy(CAMERAS[camera]), "dragmode": "turntable",
+             "bgcolor": "black" if dark else "white"}
+    frames = [{"name": str(f), "data": [frame_trace(f)], "traces": [0]}
+              for f in range(len(keep))]
+    layout = {"title": {"text": title}, "scene": scene, "showlegend": False,
+              "height": figure_height,
+              "margin": {"l": 0, "r": 0, "t": 40 if title else 10, "b": 0},
+              "uirevision": "crowd", "paper_bgcolor": "black" if dark else "white",
+              "font": {"color": "white" if dark else "#222"},
+              "updatemenus": _runner_menus(len(keep), frame_ms * step, loops, 1, dark)}
+    return PrebuiltFigure({"data": [frame_trace(0)] + statics, "layout": layout,
+                           "frames": frames})
 
 
 def _scene(k: int) -> str:
@@ -791,7 +922,7 @@ def fig_cycle_with_spread(values: np.ndarray, variables: Sequence[str],
         for k, (label, arr) in enumerate(series.items()):
             x = np.append(_phase(len(arr)), 100.0)
             traces.append({"type": "scatter", "mode": "lines", "x": x,
-                           "y": np.append(arr[:, j], arr[0, j]), "name": label,
+                           "y": np.append(arr[:, j], arr[0, j]), "name": _plain(label),
                            "line": {"color": _PALETTE[k % len(_PALETTE)], "width": 2},
                            "legendgroup": label, "showlegend": i == 0, **axes})
     layout.update({"height": 260 * n_rows + 60, "margin": {"t": 40, "r": 10},

@@ -2,11 +2,11 @@
 
 Usage (from the repository root)::
 
-    python scripts/method_choices.py pa          # retained PCs per cohort and null (~2 min)
-    python scripts/method_choices.py gender      # trial- vs runner-level gender tests
-    python scripts/method_choices.py choices     # PLS scaling, Q^2 threshold, null, 64 variables
-    python scripts/method_choices.py headline    # validation headlines, three cohorts (~5 min)
-    python scripts/method_choices.py stride      # the paper's middle stride vs ours (~1 min)
+    python benchmarks/method_choices.py pa          # retained PCs per cohort and null (~2 min)
+    python benchmarks/method_choices.py gender      # trial- vs runner-level gender tests
+    python benchmarks/method_choices.py choices     # PLS scaling, Q^2 threshold, null, 64 variables
+    python benchmarks/method_choices.py headline    # validation headlines, three cohorts (~5 min)
+    python benchmarks/method_choices.py stride      # the paper's middle stride vs ours (~1 min)
 
 Every figure is printed as a markdown table; the cohorts are the bundled
 ones (hamner2013 is read in place from ../shared/datasets when present).
@@ -68,7 +68,7 @@ def parallel_counts() -> None:
 
 def gender() -> None:
     obs, _ = bm.load_observations("simulated-lab")
-    gen = bm.BioMotionGenerator().fit(obs)
+    gen = bm.BioMotionGenerator.from_preset("pls-runner").fit(obs)
     table = gen.gender_table(mixed=True)
     cols = ["PC", "b", "F_trial", "p_trial", "b_runner", "F_runner", "p_runner", "p_mixed",
             "runner_icc", "in_model"]
@@ -81,7 +81,7 @@ def _planted_hip_adduction(obs) -> None:
     """Generated women minus men, peak stance right hip adduction, at equal other inputs."""
     j = bm.VARIABLES.index("RightUpperLeg.x")
     stance = slice(0, int(0.35 * obs.n_samples) + 1)
-    for preset in ("paper", "default"):
+    for preset in ("paper", "pls-runner"):
         gen = bm.BioMotionGenerator.from_preset(preset).fit(obs)
         base = {"age": 31.0, "height_m": 1.72, "weight_kg": 70.0, "speed_m_s": 3.5}
         f = gen.cycle(sex="F", **base).values[stance, j].max()
@@ -110,7 +110,7 @@ def _val(obs, protocol, **params):
 def _fit(obs, **params):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        gen = bm.BioMotionGenerator(**params).fit(obs)
+        gen = bm.BioMotionGenerator(**{"regression": "pls", **params}).fit(obs)
     reg = gen.regression_
     return {"PCs": gen.n_components_, "variance %": round(100 * gen.pca_.explained_variance_ratio_
                                                            .sum(), 2),
@@ -222,7 +222,7 @@ def stride() -> None:
 def headline() -> None:
     rows = []
     for name, obs in _cohorts():
-        for preset in ("paper", "default"):
+        for preset in ("paper", "pls-runner"):
             for protocol in ("loo", "loso"):
                 start = time.perf_counter()
                 with warnings.catch_warnings():
@@ -259,6 +259,6 @@ if __name__ == "__main__":
                 "headline": headline, "stride": stride}
     what = sys.argv[1] if len(sys.argv) > 1 else "headline"
     if what not in commands or len(sys.argv) > 2:
-        sys.exit(f"usage: python scripts/method_choices.py [{'|'.join(commands)}]; "
+        sys.exit(f"usage: python benchmarks/method_choices.py [{'|'.join(commands)}]; "
                  f"got {' '.join(sys.argv[1:])!r}\n{__doc__}")
     commands[what]()

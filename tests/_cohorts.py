@@ -1,4 +1,13 @@
-"""Synthetic running trials with known foot strikes, built by forward kinematics.
+"""Synthetic data with known structure, shared by the tests: trials and cohorts.
+
+- :func:`running_trial`: a running trial with known foot strikes, built by forward
+  kinematics (below);
+- :func:`synthetic`: a small cohort of cycles linear in the inputs, plus a runner's
+  style and noise (the validation and CLI tests);
+- :func:`synthetic_cohort`: a cohort with six planted modes, stride durations and
+  contact phases, every angle inside the range-of-motion table (the generator tests).
+
+Each is seeded: the same arguments give the same data.
 
 Every angle is a smooth periodic function of the stride phase ``phi`` (right
 foot strike at ``phi = 0``; the left leg runs half a stride later) whose slope
@@ -19,7 +28,9 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 from scipy.spatial.transform import Rotation
 
-from biomotion import Motion, Skeleton, VARIABLES
+import pandas as pd
+
+from biomotion import ROM_LIMITS, VARIABLES, Motion, Observations, Skeleton
 
 IX = {v: i for i, v in enumerate(VARIABLES)}
 
@@ -140,3 +151,86 @@ def running_trial(*, fps=100.0, stride_s=0.7234, n_strides=8, speeds=3.0, treadm
     left = left[(left >= t_ok) & (left <= t[-1])]
     motion = Motion(values, 1.0 / fps, skeleton=skeleton, source="synthetic")
     return motion, {"right_s": right, "left_s": left, "stride_s": stride_s}
+
+
+def synthetic(n_subjects=6, speeds=(2.5, 3.5, 4.5), n_samples=16, noise=0.3, seed=0,
+              style=1.0):
+    """Cohort whose cycles are linear in the inputs plus a subject style and noise."""
+    rng = np.random.default_rng(seed)
+    phase = 2 * np.pi * np.arange(n_samples) / n_samples
+    basis = np.stack([np.sin(h * phase + rng.uniform(0, 2 * np.pi))
+                      for h in (1, 2, 3) for _ in range(2)])          # (6, N)
+    mean = rng.normal(0, 10, (basis.shape[0], 72)).T @ basis         # (72, N)
+    effects = rng.normal(0, 4, (4, 72, basis.shape[0])) @ basis      # (inputs, 72, N)
+    styles = rng.normal(0, style, (n_subjects, 72, basis.shape[0])) @ basis
+    rows, cycles = [], []
+    for s in range(n_subjects):
+        sex = "MF"[s % 2]
+        height = 1.62 + 0.2 * rng.random() + (0.08 if sex == "M" else 0)
+        weight = 22 * height ** 2 + rng.normal(0, 3)
+        age = 20 + 30 * rng.random()
+        for t, v in enumerate(speeds):
+            x = np.array([(age - 35) / 10, (height - 1.75) / 0.1, (weight - 68) / 8, v - 3.5])
+            cycle = mean + np.tensordot(x, effects, 1) + styles[s]
+            cycle = cycle + rng.normal(0, noise, cycle.shape)
+            cycle[:3] *= 0.01                                        # translations in m
+            cycle[1] += 1.0
+            cycles.append(cycle.T)
+            rows.append({"subject": f"S{s:02d}", "trial": f"run{t}", "sex": sex, "age": age,
+                         "height_m": height, "weight_kg": weight, "speed_m_s": v,
+                         "stride_duration_s": 0.75 - 0.05 * v})
+    return Observations(np.array(cycles), pd.DataFrame(rows))
+
+
+#: Samples per cycle of :func:`synthetic_cohort` by default.
+COHORT_SAMPLES = 20
+
+
+def synthetic_cohort(n_subjects=12, speeds=(2.5, 3.0, 3.5, 4.0, 4.5), seed=0, sexes="MF",
+                     N=COHORT_SAMPLES):
+    """Cycles = base + speed, sex, height effects + 3 personal-style modes + noise.
+
+    Six planted modes of variation (orthogonal-ish random patterns), unit noise;
+    stride duration log-linear in speed and height; contact phases (toe-offs, left
+    strike) linear in speed.  The last 9 variables are unobserved (0); every angle
+    lies within the range-of-motion table.
+    """
+    rng = np.random.default_rng(seed)
+    contact_rng = np.random.default_rng([seed, 1])  # own stream: the cycles stay as they were
+    phase = np.arange(N) / N
+    base = 20 * np.sin(2 * np.pi * phase[:, None] + np.arange(72)[None, :])
+    modes = rng.standard_normal((6, N, 72))
+    W, rows = [], []
+    for s in range(n_subjects):
+        sex = sexes[s % len(sexes)]
+        height = rng.normal(1.76 if sex == "M" else 1.64, 0.06)
+        weight = 22.5 * height**2 + rng.normal(0, 4)
+        style = rng.standard_normal(3) * 4
+        age = rng.uniform(20, 50)
+        for v in speeds:
+            cyc = (base + 5 * (v - 3.5) * modes[0] + 6 * (sex == "F") * modes[1]
+                   + 50 * (height - 1.7) * modes[2]
+                   + np.tensordot(style, modes[3:], axes=1) + rng.normal(0, 1, (N, 72)))
+            cyc[:, 63:] = 0.0
+            W.append(cyc)
+            to = 0.37 - 0.02 * (v - 3.5) + contact_rng.normal(0, 0.005)
+            ls = 0.5 + contact_rng.normal(0, 0.005)
+            rows.append(dict(subject=f"S{s:02d}", trial=f"{v:.1f}", sex=sex, age=age,
+                             height_m=height, weight_kg=weight, speed_m_s=v,
+                             stride_duration_s=np.exp(-0.2 - 0.1 * (v - 3.5)
+                                                      + 0.3 * (height - 1.7)
+                                                      + rng.normal(0, 0.005)),
+                             toe_off_phase=to, left_strike_phase=ls, left_toe_off_phase=ls + to))
+    W = np.array(W)
+    # Every angle inside the range-of-motion table, as in a cohort step 3 cleaned: the whole
+    # cohort is scaled by one factor (the planted structure and its PCA are unchanged) and
+    # each limited variable centred in its range.
+    cols = [VARIABLES.index(name) for name in ROM_LIMITS]
+    lo, hi = np.array(list(ROM_LIMITS.values())).T
+    spread = np.maximum(np.abs(W[:, :, cols]).max(axis=(0, 1)), 1e-12)  # unobserved: 0
+    W *= min(1.0, float(np.min(0.45 * (hi - lo) / spread)))
+    W[:, :, cols] += 0.5 * (lo + hi)
+    observed = np.ones(72, bool)
+    observed[63:] = False
+    W[:, :, ~observed] = 0.0
+    return Observations(W, pd.DataFrame(rows), observed)

@@ -1,5 +1,8 @@
 """Shared parts of the benchmark scripts: the Hamner force-plate arguments and the JSON
-report, printed and optionally saved."""
+report, printed and optionally saved.
+
+Imported as ``from report import ...``: a script run as ``python benchmarks/NAME.py``
+has its own folder on ``sys.path``."""
 
 from __future__ import annotations
 
@@ -11,7 +14,7 @@ from pathlib import Path
 def hamner_arguments(description: str, argv=None) -> argparse.Namespace | None:
     """``--hamner FOLDER`` (default: the shared Hamner & Delp data) and ``--json PATH``;
     None, after saying so, when the folder has no force plates (``grf/``) to measure by."""
-    from biomotion.datasets._paths import shared_datasets
+    from biomotion import shared_datasets
 
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--hamner", type=Path,
@@ -27,7 +30,7 @@ def hamner_arguments(description: str, argv=None) -> argparse.Namespace | None:
 def write_json(result: dict, path=None, **dumps) -> str:
     """``result`` as indented JSON (``json.dumps`` options in ``dumps``), written
     atomically to ``path`` when one is given."""
-    from biomotion.core._atomic import atomic_write
+    from biomotion import atomic_write
 
     text = json.dumps(result, indent=2, **dumps)
     if path:
