@@ -174,8 +174,8 @@ _COLUMNS = {"sem_moving": "sem_per_curve_deg", "sem_all": "sem_per_curve_deg_all
 def evaluate(obs, candidates):
     """Leave-one-runner-out: the mixed generator, the paper's, every candidate and baseline.
 
-    Returns the table (one row per model) and the mixed model's band coverage over every
-    scored angle sample.
+    Returns the table (one row per model) and the mixed model's pointwise band coverage
+    over every scored angle sample.
     """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -189,7 +189,8 @@ def evaluate(obs, candidates):
     table["seconds"] = [res.seconds[m] for m in res.models]
     for b in bm.BASELINES:
         table[f"vs_{b}"] = table["sem_moving"] / table.loc[b, "sem_moving"]
-    cover = res.band_coverage.set_index(["model", "group"])["coverage"]
+    pointwise = res.band_coverage[res.band_coverage["kind"] == "pointwise"]
+    cover = pointwise.set_index(["model", "group"])["coverage"]
     return table, float(cover[("generator", "all")])
 
 

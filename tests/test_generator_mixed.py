@@ -1,5 +1,6 @@
 """BioMotionGenerator with regression='mixed': synthesis, bands, pooled cohorts, model files."""
 
+import json
 import warnings
 
 import numpy as np
@@ -7,8 +8,8 @@ import pandas as pd
 import pytest
 from numpy.testing import assert_allclose
 
-from biomotion import (VARIABLES, BioMotionGenerator, MixedCycleModel, Observations,
-                       load_generator, pool_cohorts, save_generator)
+from biomotion import (VARIABLES, BioMotionGenerator, DataError, MixedCycleModel,
+                       Observations, load_generator, pool_cohorts, save_generator)
 from biomotion import design_matrix as inputs_from_meta
 from _cohorts import synthetic_cohort
 
@@ -145,6 +146,31 @@ def test_model_file_round_trip(cohort, tmp_path, pooled):
         assert_allclose(back.band(cohort_name).half_width, gen.band(cohort_name).half_width)
     assert back.summary() == gen.summary()
     assert back.regression == "mixed" and back.mixed_choice_ == gen.mixed_choice_
+
+
+def _with_meta(**changes):
+    def change(meta):
+        return np.array(json.dumps({**json.loads(str(meta)), **changes}))
+    return change
+
+
+@pytest.mark.parametrize("member, change, message", [
+    ("band_half_width", lambda v: np.full_like(v, 1e300), r"'band_half_width' holds 1e\+300; "
+     r"expected widths from 0 to 360"),
+    ("band_half_width", lambda v: -v - 1, r"'band_half_width' holds -[\d.]+; expected widths"),
+    ("meta", _with_meta(factors=[]), r"entry 'factors' lists \[\] but 'affine_coef' uses age, "
+     r"height_m, weight_kg, speed_m_s, gender too"),
+])
+def test_a_damaged_mixed_model_file_is_refused(mixed, tmp_path, member, change, message):
+    """Issue 25: impossible band widths; a factor list that hides inputs the model uses."""
+    path = tmp_path / "mixed.npz"
+    save_generator(mixed, path)
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays[member] = change(arrays[member])
+    np.savez(path, **arrays)
+    with pytest.raises(DataError, match=message):
+        load_generator(path)
 
 
 def test_bad_parameters(cohort):

@@ -131,10 +131,12 @@ class ValidationResults:
     labels : dict of str to str
         A readable name of each model.
     band_coverage : DataFrame
-        Models with a prediction band (the mixed model): ``model, group,
-        n_samples, coverage``, the share of the held-out runners' measured
-        angle samples inside the band, over all scored angles (``all``), the
-        moving ones (``moving``) and each joint group's moving angles.
+        Models with a prediction band (the mixed model): one row per model,
+        ``kind`` (``pointwise``: the share of the held-out runners' measured
+        angle samples inside the band; ``whole-curve``: the share of whole
+        curves inside it) and ``group`` (all scored angles ``all``, the moving
+        ones ``moving``, each joint group's moving angles), with the coverage
+        and its 95 % interval over runners.
     baselines : tuple of str
         The baselines' names in the ``model`` columns (default :data:`BASELINES`).
     seconds : dict of str to float

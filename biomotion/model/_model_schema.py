@@ -342,6 +342,7 @@ def check_values(arrays: dict, meta: dict, source: str) -> None:
             where = tuple(int(i) for i in np.argwhere(bad)[0])
             raise DataError(f"entry {name!r} holds {arr[where]!r} at {where}; expected finite "
                             "numbers: the file is damaged, refit and save it again", source)
+    _check_factors(arrays, meta, source)
     _strategy(meta).check_file(arrays, meta, source)
     for name in ("style_runner_cov", "style_stride_cov"):
         if name in arrays:
@@ -349,6 +350,19 @@ def check_values(arrays: dict, meta: dict, source: str) -> None:
     if not arrays["observed"].any():
         raise DataError("entry 'observed' marks no variable as observed; expected at least one",
                         source)
+
+
+def _check_factors(arrays: dict, meta: dict, source: str) -> None:
+    """Every input the coefficients use is a listed factor (an unlisted one is ignored)."""
+    for name in ("affine_coef", "quadratic_coef"):
+        if name not in arrays:
+            continue
+        used = [f for f, row in zip(FACTORS, arrays[name]) if np.any(row != 0)]
+        missing = [f for f in used if f not in meta["factors"]]
+        if missing:
+            raise DataError(f"entry 'factors' lists {meta['factors']} but {name!r} uses "
+                            f"{', '.join(missing)} too; expected every input the model uses: "
+                            "the file is damaged, refit and save it again", source)
 
 
 def _check_covariance(name: str, S: np.ndarray, source: str) -> None:

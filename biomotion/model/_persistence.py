@@ -9,6 +9,7 @@ factors, input ranges, notices and the variable names.  The write is atomic.
 from __future__ import annotations
 
 import json
+import re
 import zipfile
 import zlib
 from pathlib import Path
@@ -39,6 +40,10 @@ __all__ = ["save_generator", "load_generator", "FORMAT_VERSION"]
 #: ``style`` metadata block).
 FORMAT_VERSION = 4
 _FORMAT = "biomotion-generator"
+# The schema's deepest member nests 5 levels; Python's JSON decoder recurses once per level,
+# so a file nesting thousands deep would end in a RecursionError, not a located refusal.
+MAX_META_DEPTH = 32
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
 # Parameters added in format 2, with the value that format-1 models were fitted with.
 _LEGACY_PARAMS = {"pa_null": "identity", "gender_test": "trial", "pls_scale": True,
                   "regression": "pls", "band_level": 0.9, "style_components": "retained"}
@@ -212,12 +217,26 @@ def _read_meta(archive: zipfile.ZipFile, src: str) -> dict:
     if shape != () or dtype.kind != "U" or dtype.itemsize // 4 > MAX_META_CHARS:
         raise DataError(f"entry 'meta' has shape {shape} and dtype {dtype}; expected one JSON "
                         f"string of at most {MAX_META_CHARS} characters", src)
+    text = str(_read(archive, info, src))
+    depth = _nesting_depth(text)
+    if depth > MAX_META_DEPTH:
+        raise DataError(f"entry 'meta' nests arrays and objects {depth} levels deep; a model "
+                        f"file's metadata nests at most {MAX_META_DEPTH}: refit and save the "
+                        "model again", src)
     try:
-        meta = json.loads(str(_read(archive, info, src)))
+        meta = json.loads(text)
     except ValueError as exc:
         raise DataError(f"damaged metadata ({exc}); refit and save the model again", src) \
             from None
     return check_meta(meta, src, _FORMAT, FORMAT_VERSION)
+
+
+def _nesting_depth(text: str) -> int:
+    """How many levels of arrays and objects the JSON ``text`` opens at most (strings skipped)."""
+    # Brackets are ASCII, and no byte of a multi-byte UTF-8 character is, so bytes suffice.
+    b = np.frombuffer(_JSON_STRING.sub("", text).encode(), dtype=np.uint8)
+    step = np.isin(b, (ord("["), ord("{"))).astype(np.int64) - np.isin(b, (ord("]"), ord("}")))
+    return int(np.cumsum(step).max(initial=0))
 
 
 def _rebuild(arrays: dict, meta: dict) -> BioMotionGenerator:

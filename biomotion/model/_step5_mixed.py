@@ -23,6 +23,9 @@ from ._step5 import Step5
 
 __all__ = ["MixedStep5"]
 
+#: The widest band half-width a model file may hold (deg, or m for the root): a 90 % band
+#: wider than a whole turn is a damaged file, and 1e300 would reach the CSV's band edges.
+MAX_BAND_HALF_WIDTH = 360.0
 _CHOICE_KEYS = ("cohorts", "n_variables", "degree", "symmetric", "penalty", "n_runners", "cv")
 _BAND_KEYS = ("cohort", "level", "multiplier", "n_residuals", "n_runners")
 
@@ -159,9 +162,12 @@ class MixedStep5(Step5):
                             f"band_half_width {arrays['band_half_width'].shape[0]} for "
                             f"{len(mixed['cohorts'])} cohorts and {len(mixed['bands'])} "
                             "bands; expected one per entry", source)
-        if (arrays["band_half_width"] < 0).any():
-            raise DataError("entry 'band_half_width' holds negative widths; expected >= 0: "
-                            "the file is damaged, refit and save it again", source)
+        width = arrays["band_half_width"]
+        if width.size and (width.min() < 0 or width.max() > MAX_BAND_HALF_WIDTH):
+            bad = width.min() if width.min() < 0 else width.max()
+            raise DataError(f"entry 'band_half_width' holds {bad:g}; expected widths from 0 to "
+                            f"{MAX_BAND_HALF_WIDTH:g} (deg or m): the file is damaged, refit "
+                            "and save it again", source)
 
     @staticmethod
     def check_meta(c, block, version: int) -> None:

@@ -200,6 +200,13 @@ class PLSStep5(Step5):
             raise DataError(f"{len(meta['anova_terms'])} anova_terms for "
                             f"{len(arrays['anova_component'])} ANOVA rows; expected one per "
                             "row", source)
+        n_inputs = arrays["B"].shape[1]
+        n_pls = arrays["n_pls_components"]
+        if n_pls.size and (n_pls.min() < 0 or n_pls.max() > n_inputs):
+            bad = n_pls[(n_pls < 0) | (n_pls > n_inputs)][0]
+            raise DataError(f"entry 'n_pls_components' holds {bad}; expected 0 to {n_inputs} "
+                            "(the PLS inputs): the file is damaged, refit and save it again",
+                            source)
         continuous = [f for f in meta["factors"] if f != "gender"]
         if len(meta["factors"]) and len(arrays["x_mean"]) != len(continuous):
             raise DataError(f"x_mean has {len(arrays['x_mean'])} entries for the factors "
