@@ -467,8 +467,11 @@ back = back_report[back_report["kind"] == "stance"]
 said = float(re.search(r"slides at most ([0-9.]+) % of the running speed", CLAIMS).group(1))
 np.testing.assert_allclose(said, 100 * back["slide_fraction"].abs().max(), atol=0.02)
 assert (back["floor_mid_m"].abs() < 0.01).all() and np.allclose(back["flight_com_acc_g"], 1, atol=0.15)
-# The flight the file gains is the time its stances lose.
-assert abs(phases.flight_fraction + lost_s / stances["stride_s"].median() - flight.median()) < 0.005
+# The flight the file gains is the time its stances lose, up to the frames: each of a
+# stride's two stances is measured to within a frame of the written motion.
+frame_share = 2 / written.fps / stances["stride_s"].median()
+gained = phases.flight_fraction + lost_s / stances["stride_s"].median()
+assert abs(gained - flight.median()) <= frame_share, (gained, flight.median(), frame_share)
 # The power of a t-test on the runner means, by the noncentral t (not statsmodels).
 n_f, n_m = int((runner_sex == "F").sum()), int((runner_sex == "M").sum())
 df_t, crit = n_f + n_m - 2, stats.t.ppf(0.975, n_f + n_m - 2)
