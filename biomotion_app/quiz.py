@@ -9,22 +9,29 @@ so neither the average shape nor the runner itself gives the answer away;
 both strides get their root translation from the same derivation (stance
 foot planted, ballistic flight), so the root does not either.  The score is
 what people make of the model's realism: near 50 % (chance) the two cannot
-be told apart.
+be told apart, and the page gives the one-sided binomial p-value of the score
+against guessing.  An optional class code pools a class's guesses on the
+server (``_class_tally``), so a teacher can show the class's score.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import streamlit as st
+from scipy import stats
 
 import biomotion as bm
 from biomotion_app import _shared as sh
+from biomotion_app._class_tally import class_code, server_tally
 from biomotion_app._markdown import literal
 from biomotion_app._progress_cache import progress_bar
 
 ROUND = "quiz_round"  # session key: {"source", "observation", "real": 0 or 1, "guess"}
 SCORE = "quiz_score"  # session key: {"right": int, "total": int}
+CLASS = "quiz_class"  # widget key: the class code typed (optional)
 SIDES = ("A", "B")
+#: The chance of a right guess when the two strides cannot be told apart.
+CHANCE = 0.5
 CURVES = ["RightUpperLeg.z", "RightLowerLeg.z", "RightFoot.z", "RightUpperArm.z"]
 #: What a cohort must observe for its point lights to move like a person: the
 #: sagittal angles of both hips, knees, ankles, shoulders and elbows.
@@ -45,20 +52,56 @@ def new_round(src: str, n_observations: int) -> None:
 
 
 def guess(side: int) -> None:
-    """Button callback: score a guess once per round."""
+    """Button callback: score a guess once per round, and in the class tally when a
+    valid class code is typed."""
     current = st.session_state[ROUND]
     if current["guess"] is not None:
         return
     current["guess"] = side
+    right = side == current["real"]
     score = st.session_state.setdefault(SCORE, {"right": 0, "total": 0})
     score["total"] += 1
-    score["right"] += int(side == current["real"])
+    score["right"] += int(right)
+    try:
+        code = class_code(st.session_state.get(CLASS))
+    except ValueError:
+        code = None  # the page shows why; the guess counts for the session only
+    if code:
+        server_tally().add(code, right)  # a full code counts no more; the page says so
+
+
+def p_value(right: int, total: int) -> float:
+    """One-sided binomial p-value: the chance of ``right`` or more of ``total`` by guessing."""
+    return float(stats.binomtest(right, total, CHANCE, alternative="greater").pvalue)
 
 
 def score_text(score: dict) -> str:
+    """``"7 of 10 (70 %), p = 0.17"``: the score and its p-value against chance."""
     if not score["total"]:
         return "no guess yet"
-    return f"{score['right']} of {score['total']} ({100 * score['right'] / score['total']:.0f} %)"
+    return (f"{score['right']} of {score['total']} ({100 * score['right'] / score['total']:.0f} %), "
+            f"p = {p_value(score['right'], score['total']):.2g}")
+
+
+def class_panel() -> str | None:
+    """The class-code box and the class's pooled score; the valid code, or None."""
+    typed = st.text_input("Class code (optional)", key=CLASS, max_chars=24,
+                          help="Your teacher's code: your guesses (right or not, nothing "
+                               "else) are added to the class's score on this server.")
+    try:
+        code = class_code(typed)
+    except ValueError as exc:
+        st.error(str(exc))
+        return None
+    if code:
+        tally = server_tally().counts(code)
+        c1, c2 = st.columns([3, 1])
+        c1.metric(f"Class {code}", score_text(tally))
+        c2.button("Refresh", key="quiz_class_refresh")
+        if tally["total"] >= bm.LIMITS["class_guesses"][1]:
+            st.info(f"The class {code} has {tally['total']} guesses, the most one code counts; "
+                    "new guesses count for your own score only.")
+    return code
 
 
 def render() -> None:
@@ -71,10 +114,13 @@ def render() -> None:
         "runner (leave one runner out). Both play at the measured stride duration, with "
         "their height over the floor derived the same way from their feet, in random order.",
         "Watch a few loops, from the side and from the front, and guess which one is real. "
-        "Then read the curves: where does the model differ? Play ten rounds and compare your "
-        "score with the class's.",
+        "Then read the curves: where does the model differ? Play ten rounds; type your "
+        "teacher's class code to add your guesses to the class's score.",
         "Around 50 % (chance) means people cannot tell the model from the real thing; a "
-        "score well above it means the model misses something people see. The synthetic "
+        "score well above it means the model misses something people see. The p-value beside "
+        "the score is the chance of doing at least that well by guessing: with 10 pairs, 7 "
+        "right has p = 0.17, which guessing does often; pool the class's guesses (a class "
+        "code) before concluding. The synthetic "
         "runner is not the measured person: it is another plausible runner with the same "
         "inputs, so its curves differ from the real one's about as much as two real runners' "
         "do.")
@@ -108,8 +154,11 @@ def render() -> None:
     shown = motions if current["real"] == 0 else motions[::-1]
     score = st.session_state.get(SCORE, {"right": 0, "total": 0})
     m1, m2 = st.columns(2)
-    m1.metric("Your score", score_text(score))
+    m1.metric("Your score", score_text(score),
+              help=f"Chance is {100 * CHANCE:.0f} %; p is the one-sided binomial p-value: the chance "
+                   "of at least this many right by guessing.")
     dot = m2.slider("Dot size (px)", 2, 16, 7, 1, key="quiz_dot")
+    class_panel()
     columns = st.columns(2)
     for k, (col, motion) in enumerate(zip(columns, shown)):
         with col:

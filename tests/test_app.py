@@ -472,7 +472,7 @@ def test_quiz_keeps_score_and_reveals_both_curves():
     at.button(key=f"quiz_guess_{'AB'[1 - real]}").click().run()
     no_problem(at)
     assert at.session_state["quiz_score"] == {"right": 1, "total": 2}
-    assert at.metric[0].value == "1 of 2 (50 %)"
+    assert at.metric[0].value == "1 of 2 (50 %), p = 0.75"  # p of 1 or 2 right by guessing
     assert "was the measured stride" in at.warning[0].value
 
 

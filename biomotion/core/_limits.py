@@ -46,6 +46,10 @@ MAX_META_CHARS = 1 << 22
 MAX_TABLE_BYTES = 1 << 30
 #: Largest |value| of a motion or stride variable (deg or m): beyond it the numbers are not motion.
 MAX_ABS_VALUE = 1e6
+#: The app's quiz tally (biomotion_app/_class_tally.py): class codes one server keeps, and
+#: guesses counted per code (a class of 40 playing 250 rounds each).
+MAX_CLASS_CODES = 64
+MAX_CLASS_GUESSES = 10_000
 #: Plausible stride durations (s) a model may predict (a sprint ~0.5 s, a jog ~0.8 s).
 MIN_STRIDE_S, MAX_STRIDE_S = 0.2, 3.0
 
@@ -70,6 +74,9 @@ LIMITS: dict[str, tuple[float, float, str, str]] = {
     "meta_chars": (0, MAX_META_CHARS, "characters", "a model file's JSON metadata"),
     "table_bytes": (0, MAX_TABLE_BYTES, "bytes", "one CSV/text table read"),
     "stride_s": (MIN_STRIDE_S, MAX_STRIDE_S, "s", "stride duration a model predicts"),
+    "class_codes": (1, MAX_CLASS_CODES, "codes", "class codes the app's quiz tally keeps "
+                    "(the least recently used is dropped)"),
+    "class_guesses": (1, MAX_CLASS_GUESSES, "guesses", "quiz guesses counted per class code"),
     "abs_value": (0, MAX_ABS_VALUE, "deg or m", "|value| of a motion, stride or observation "
                   "variable"),
 }
