@@ -234,8 +234,15 @@ def journey_pass(student: Student, tmp_path: Path, n: int) -> None:
             assert list(table["model"]) == [
                 "generator, mixed preset", "generator, pls-runner preset",
                 "generator, paper preset", *(bm.VALIDATION_MODELS[b] for b in bm.BASELINES)]
-            assert {"SEM / mean cycle", "SEM / least squares, speed",
-                    "SEM / least squares, all inputs", "ICC per curve"} <= set(table.columns)
+            assert {"RMSE per curve (deg)", "SEM per curve (deg, the paper's Fig. 5)",
+                    "ICC per curve"} <= set(table.columns)
+            # ... and each generator against each baseline, with its interval over runners.
+            path = tmp_path / f"validation_comparisons_{n}.csv"
+            student.download("CSV", path, key="val_comparisons_csv")
+            ratios = pd.read_csv(path)
+            assert set(ratios["against"]) >= {bm.VALIDATION_MODELS[b] for b in bm.BASELINES}
+            assert (ratios["95 % interval, low"] <= ratios["RMSE ratio"]).all()
+            assert set(ratios["verdict"]) <= {"better", "worse", "indistinguishable"}
             assert "cannot tell a model from the mean cycle" in state["text"]
             if n == 1:
                 p.get_by_text("Leave one observation out (the paper)").click()

@@ -246,3 +246,13 @@ def test_the_pelvis_follows_the_model_and_the_legs_stay_the_models(runner, locke
     table = joint_corrections(values, model)
     joints = table[~table.variable.str.contains("Toe")]
     assert (joints.rms_deg < 2.0).all() and (joints.max_deg < 5.0).all(), joints
+
+
+def test_a_cycle_with_its_locked_strides_pickles_and_moves_the_same(runner):
+    """The app's data caches and process pools copy cycles by pickling them (in memory only):
+    a cycle that has locked its strides, range-of-motion limits included, must survive."""
+    import pickle
+
+    motion = runner.to_motion(n_cycles=2, fps=120)
+    back = pickle.loads(pickle.dumps(runner))
+    assert_allclose(back.to_motion(n_cycles=2, fps=120).values, motion.values, atol=0)

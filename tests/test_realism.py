@@ -78,3 +78,15 @@ def test_energy_test_p_values():
     shifted, _, _ = _runners(2, shift=2.0)
     assert bm.energy_test(real, shifted, groups, n_permutations=199).p_value[0] < 0.02
     assert bm.energy_test(real, shifted, n_permutations=99).p_value[0] == pytest.approx(0.01)
+
+
+def test_trend_residual_sd_matches_numpy_polyfit():
+    """The closed-form line of spread_ratio against numpy's own least-squares fit."""
+    from biomotion.evaluation._realism import _trend_residual_sd
+
+    rng = np.random.default_rng(5)
+    X, speed = rng.standard_normal((30, 7)), rng.uniform(2, 5, 30)
+    fit = np.polynomial.polynomial.polyfit(speed, X, 1)
+    residual = X - np.polynomial.polynomial.polyval(speed, fit).T
+    assert_allclose(_trend_residual_sd(X, speed), residual.std(axis=0, ddof=2), rtol=1e-12)
+    assert_allclose(_trend_residual_sd(X, np.full(30, 3.0)), X.std(axis=0, ddof=1), rtol=1e-12)

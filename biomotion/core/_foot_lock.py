@@ -551,15 +551,24 @@ def cycle_sampler(cycle: np.ndarray, limits=None):
     Returns
     -------
     callable
-        ``sample(phase)``: phases in [0, 1), shape (n,) -> poses (n, 72).
+        ``sample(phase)``: phases in [0, 1), shape (n,) -> poses (n, 72).  It pickles
+        (a locked stride holds one, and the app's caches and process pools copy them).
     """
     N = len(cycle)
     spline = CubicSpline(np.arange(N + 1) / N, np.vstack([cycle, cycle[:1]]), axis=0,
                          bc_type="periodic")
+    return _Sampler(spline, dict(limits) if limits else None)
 
-    def sample(phase):
-        return _within(spline(phase), limits)
-    return sample
+
+@dataclass(frozen=True, eq=False)
+class _Sampler:
+    """A periodic spline of a stride, clipped to ``limits``: see :func:`cycle_sampler`."""
+
+    spline: CubicSpline
+    limits: dict | None
+
+    def __call__(self, phase) -> np.ndarray:
+        return _within(self.spline(phase), self.limits)
 
 
 def _within(values: np.ndarray, limits) -> np.ndarray:
@@ -680,4 +689,5 @@ def lock_cycle(cycle: np.ndarray, phases: ContactPhases, stride_s: float, speed_
     kept = ContactPhases(grid[right[-1]], phases.left_strike, grid[left[-1]],
                          source=phases.source)
     return LockedStride(kept, float(stride_s), float(speed_m_s), np.append(grid, 1.0),
-                        np.vstack([change, change[:1]]), sample, limits)
+                        np.vstack([change, change[:1]]), sample,
+                        dict(limits) if limits else None)  # a plain dict pickles

@@ -24,7 +24,9 @@ runner's height (``Pelvis.ty / H`` etc.) so they scale to any body size.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, fields
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +39,8 @@ from ._paths import package_data
 __all__ = ["CycleModel", "fit_cycle_model", "load_cycle_model", "effect_cycle", "stance_peaks",
            "trial_mean_strides", "speed_curve", "realism_table",
            "EFFECTS", "DEFAULT_CALIBRATION"]
+
+_READ_LOCK = threading.Lock()
 
 #: The calibration file shipped with the package.
 DEFAULT_CALIBRATION = package_data() / "calibration" / "hamner2013.npz"
@@ -186,6 +190,16 @@ def load_cycle_model(path=None) -> CycleModel:
     if not path.is_file():
         raise DataError("calibration file not found; expected the file written by "
                         "scripts/calibrate_hamner.py (data/calibration/hamner2013.npz)", path)
+    stat = path.stat()
+    # Validation fits its folds in threads, and each fit reads the calibration: read a file
+    # once (CPython 3.11's npy-header parser, ast.literal_eval, is not thread-safe).
+    with _READ_LOCK:
+        return _read_cycle_model(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+
+
+@lru_cache(maxsize=8)
+def _read_cycle_model(path: str, mtime_ns: int, size: int) -> CycleModel:
+    """The CycleModel in ``path`` (its arrays read-only: one instance is shared)."""
     with np.load(path, allow_pickle=False) as data:
         if tuple(str(v) for v in data["variables"]) != VARIABLES:
             raise DataError("calibration variables differ from biomotion.VARIABLES; rerun "
@@ -196,6 +210,9 @@ def load_cycle_model(path=None) -> CycleModel:
             kwargs[f.name] = value.item() if value.ndim == 0 else value
     kwargs["n_runners"] = int(kwargs["n_runners"])
     kwargs["source"] = str(kwargs["source"])
+    for value in kwargs.values():
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
     model = CycleModel(**kwargs)
     if model.coef.ndim != 3 or model.coef.shape[0] != 3 or model.coef.shape[2] != N_VARIABLES:
         raise DataError(f"coef has shape {model.coef.shape}; expected (3, S, {N_VARIABLES})", path)

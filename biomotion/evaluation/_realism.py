@@ -148,12 +148,15 @@ def nearest_distance_ratio(real, synthetic, groups, *, n_components: int = 10,
 
 
 def _trend_residual_sd(X: np.ndarray, speed: np.ndarray) -> np.ndarray:
-    """SD (ddof = 2) of each column around its least-squares line on speed."""
-    D = np.column_stack([np.ones(len(speed)), speed]) if np.ptp(speed) > 0 else \
-        np.ones((len(speed), 1))
-    beta, *_ = np.linalg.lstsq(D, X, rcond=None)
-    r = X - D @ beta
-    return np.sqrt((r ** 2).sum(axis=0) / max(len(X) - D.shape[1], 1))
+    """SD (ddof = 2) of each column around its least-squares line on speed (ddof = 1 around
+    its mean when every speed is the same)."""
+    # The line's closed form: thousands of bootstrap resamples call this (lstsq is 30x slower).
+    r = X - X.mean(axis=0)
+    s = speed - speed.mean()
+    moving = np.ptp(speed) > 0
+    if moving:
+        r = r - np.outer(s, s @ r / (s @ s))
+    return np.sqrt((r ** 2).sum(axis=0) / max(len(X) - 1 - moving, 1))
 
 
 def spread_ratio(real, synthetic, speed, groups, cells=None, *, tolerance: float = 0.3,
