@@ -163,8 +163,9 @@ def grading_problems(nb: nbformat.NotebookNode) -> list[str]:
     return problems
 
 
-def test_five_lessons():
-    assert [p.stem[:2] for p in LESSONS] == ["01", "02", "03", "04", "05"], _ids(LESSONS)
+def test_five_lessons_and_an_optional_sixth():
+    assert [p.stem[:2] for p in LESSONS] == ["01", "02", "03", "04", "05", "06"], _ids(LESSONS)
+    assert "(optional)" in nbformat.read(LESSONS[-1], as_version=4).cells[0].source.splitlines()[0]
     assert not (NOTEBOOK_DIR / "solutions").exists(), "solutions live in the lessons now"
 
 
@@ -578,6 +579,53 @@ for protocol, low, high in re.findall(r"(loo|loso): difference [-+][0-9.]+ deg \
 import re
 stranger = float(re.search(r"somebody else's stride scores a mean ICC\\(2,1\\) of ([0-9.]+)", CLAIMS).group(1))
 assert stranger > 0.85, stranger   # the fixed answer: "far above the 0.75 threshold"
+''',
+    },
+    "06_individual_runners": {
+        "shared": '''
+# A sampled individual is its style at its inputs: the same person again by gen.cycle.
+for c in individuals:
+    np.testing.assert_allclose(gen.cycle(**runner, style=c.style).values, c.values, atol=1e-9)
+# The crowd's inputs lie inside the training ranges.
+for name, (low, high) in gen.input_ranges_.items():
+    if name in crowd_inputs:
+        assert crowd_inputs[name].between(low - 1e-9, high + 1e-9).all(), name
+# Each sampled stride comes from a fold that held out every stride of its runner.
+for fold in results.folds:
+    held = set(obs.meta["subject"].iloc[fold])
+    assert len(held) == 1 and (obs.meta["subject"] == held.pop()).sum() == len(fold)
+# The spread ratio's median, by hand: residual SDs around a least-squares line on speed (np.polyfit).
+def trend_sd(cycles):
+    X = cycles.reshape(len(cycles), -1)[:, moving.ravel()]
+    slope, intercept = np.polyfit(speeds, X, 1)
+    return np.sqrt(((X - np.outer(speeds, slope) - intercept) ** 2).sum(axis=0) / (len(X) - 2))
+real_sd = trend_sd(obs.W)
+for cycles, said in ((sampled, "vary {:.2f} times as much"), (averages, "the average runners {:.2f} times")):
+    assert said.format(np.median(trend_sd(cycles)[real_sd > 0] / real_sd[real_sd > 0])) in CLAIMS, CLAIMS
+# The classifier's binomial p-values, by the binomial distribution's survival function.
+n_all = tests["n_real"] + tests["n_synthetic"]
+np.testing.assert_allclose(tests["p (binomial, vs 0.5)"], stats.binom.sf(tests["right"] - 1, n_all, 0.5), rtol=1e-9)
+# The fixed text: average runners are far less varied than real ones, and easier to tell apart.
+assert s_avg.median_ratio < 0.5 and acc["average runners"] > max(0.8, acc["sampled individuals"]), (s_avg, acc)
+# The file's physics again, by biomotion's own reader and forward kinematics (not pybvh's).
+own = bm.contact_report(bm.read_bvh(out / "individual0.bvh"))
+own = own[own["kind"] == "stance"]
+assert list(own["side"]) == list(stances["side"])
+np.testing.assert_allclose(own["contact_time_s"], stances["contact_time_s"], atol=frame_time + 1e-9)
+assert (stances["slide_fraction"].abs() < 0.01).all() and (stances["floor_mid_m"].abs() < 0.01).all()
+np.testing.assert_allclose(stances["flight_com_acc_g"], 1, atol=0.05)   # "accelerates downwards at ... g"
+own_body = bm.body_report(bm.read_bvh(out / "individual0.bvh"))
+for column, tol in (("vertical_range_m", 0.005), ("sway_m", 0.005), ("speed_m_s", 0.01)):
+    np.testing.assert_allclose(own_body[column], body[column], atol=tol, err_msg=column)
+np.testing.assert_allclose(body["speed_m_s"], runner["speed_m_s"], rtol=0.005)
+''',
+        "solution": '''
+# Exercise 1's fixed answer: while no pose is shrunk, the two people differ by the same at every speed.
+whole = same_person[same_person["rom_scale"] == 1]
+assert len(whole) >= 2 and np.ptp(whole["gap_deg"]) < 1e-6, same_person
+# Exercise 3's: contact falls and flight grows with speed; the file within two frames of the prediction.
+assert contact["file_ms"].is_monotonic_decreasing and contact["flight_fraction"].is_monotonic_increasing
+assert (contact["file_ms"] - contact["predicted_ms"]).abs().max() <= 2 * 1e3 / 120 + 1e-9, contact
 ''',
     },
 }
