@@ -246,3 +246,17 @@ def test_the_pelvis_follows_the_model_and_the_legs_stay_the_models(runner, locke
     table = joint_corrections(values, model)
     joints = table[~table.variable.str.contains("Toe")]
     assert (joints.rms_deg < 2.0).all() and (joints.max_deg < 5.0).all(), joints
+
+
+@pytest.mark.slow  # fits the default generator
+def test_a_cycle_whose_feet_were_locked_pickles_and_plays_the_same():
+    """Streamlit's st.cache_data pickles the app's crowds: a cycle keeps its solved strides
+    in a cache that holds a closure, which the pickled copy leaves out and solves again."""
+    import pickle
+
+    gen = bm.BioMotionGenerator(random_state=0).fit(bm.load_observations("simulated-lab")[0])
+    cycle = gen.cycle(age=30, sex="F", height_m=1.68, weight_kg=60.0, speed_m_s=3.5)
+    played = cycle.to_motion(n_cycles=1, fps=60)       # solves and caches the locked stride
+    copy = pickle.loads(pickle.dumps(cycle))
+    assert_allclose(copy.to_motion(n_cycles=1, fps=60).values, played.values, atol=1e-9)
+    assert copy.contact_phases() == cycle.contact_phases()

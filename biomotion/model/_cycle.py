@@ -94,6 +94,12 @@ class Cycle:
     mean_values: np.ndarray | None = None
     _strides: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
+    def __getstate__(self) -> dict:
+        # The solved strides are a cache holding a spline closure, which cannot be
+        # pickled (Streamlit's st.cache_data pickles what it stores): a copy solves
+        # them again when asked.
+        return {**self.__dict__, "_strides": {}}
+
     @property
     def n_samples(self) -> int:
         return self.values.shape[0]
