@@ -91,7 +91,7 @@ def class_panel() -> str | None:
     try:
         code = class_code(typed)
     except ValueError as exc:
-        st.error(str(exc))
+        st.error(literal(str(exc)))  # it quotes what was typed
         return None
     if code:
         tally = server_tally().counts(code)

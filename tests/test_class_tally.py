@@ -113,9 +113,10 @@ def test_two_sessions_pool_their_guesses_under_one_class_code():
 
 def test_a_bad_class_code_is_named_and_counts_nothing():
     at = app("quiz")
-    at.text_input(key=quiz.CLASS).input("me@school").run()
+    at.text_input(key=quiz.CLASS).input("**me**@school").run()
     assert not at.exception
-    assert "class code 'me@school' is not a code" in at.error[0].value
+    assert "is not a code" in at.error[0].value
+    assert "\\*\\*me\\*\\*" in at.error[0].value  # shown as typed, not as markup
     before = len(server_tally())
     real = at.session_state[quiz.ROUND]["real"]
     at.button(key=f"quiz_guess_{'AB'[real]}").click().run()
