@@ -22,13 +22,14 @@ import sys
 import traceback
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import streamlit as st
 
 import biomotion as bm
-from biomotion_app import _progress_cache
+from biomotion_app import _progress_cache, _upload_space
 from biomotion_app._markdown import literal
 from biomotion_app._progress_cache import Progress
 
@@ -38,6 +39,8 @@ N_SAMPLES = 50
 #: the random spectra are cheap, so the default follows them).
 DEFAULT_PA_ITERATIONS = 1000
 USER_COHORTS = "user_cohorts"  # session key: {label: source}
+UPLOAD_SESSION = "upload_session"  # session key: the id of this session's upload folder
+EXPIRED = "uploads_expired"  # session key: labels of uploads removed for idleness
 COHORT_KEY = "cohort"
 PA_KEY = "model_pa_iterations"
 SEED_KEY = "model_seed"
@@ -91,8 +94,37 @@ def add_user_cohort(label: str, csv_path: str) -> None:
     st.session_state[COHORT_KEY] = label
 
 
+def upload_space() -> _upload_space.UploadSpace:
+    """This session's share of the server's upload folder (its id made on first use)."""
+    if UPLOAD_SESSION not in st.session_state:
+        st.session_state[UPLOAD_SESSION] = _upload_space.new_session_id()
+    return _upload_space.UploadSpace(_upload_space.upload_root(),
+                                     st.session_state[UPLOAD_SESSION])
+
+
+def _keep_uploads() -> None:
+    """Mark this session's uploads as used, and forget those the server removed for
+    idleness (:data:`_upload_space.IDLE_S`), saying so on the page."""
+    users = st.session_state.get(USER_COHORTS, {})
+    if not users:
+        return
+    upload_space().touch()
+    gone = [label for label, src in users.items()
+            if src.startswith("csv:") and not Path(src[4:]).is_file()]
+    if gone:
+        st.session_state[USER_COHORTS] = {k: v for k, v in users.items() if k not in gone}
+        st.session_state[EXPIRED] = [*st.session_state.get(EXPIRED, []), *gone]
+    if st.session_state.get(EXPIRED):
+        hours = _upload_space.IDLE_S / 3600
+        st.warning(literal(
+            f"Your upload(s) {', '.join(repr(g) for g in st.session_state[EXPIRED])} were "
+            f"removed from the server after {hours:g} h without use (uploads are kept while "
+            "their session is in use). Upload the cohort again on 'Your own data'."))
+
+
 def sidebar() -> None:
     """Cohort picker and model settings (their values live in session state)."""
+    _keep_uploads()
     options = cohort_options()
     if st.session_state.get(COHORT_KEY) not in options:
         st.session_state[COHORT_KEY] = next(iter(options))

@@ -11,12 +11,14 @@ time-normalised angle tables :func:`biomotion.read_angle_table` reads
 (``.csv``/``.tsv``/``.txt`` with an angle table's header); the metadata CSV is
 the one beside the zip, else the zip's one CSV with ``subject, trial, file``
 columns, and its ``file`` paths are relative to its own folder.  The members are then
-extracted one by one into a fresh folder under ``<tmp>/biomotion-uploads``;
-any failure while extracting (damaged data, a bad CRC, a member larger than
-it declared, a file-system error) removes that folder and becomes one upload
-error, so a failed upload leaves nothing behind.  Old upload folders are
-removed (:data:`UPLOAD_MAX_AGE_S`, :data:`MAX_UPLOADS_KEPT`).  Nothing is
-unpickled, and no message shows a server path.
+extracted one by one into a fresh folder inside the session's own upload
+folder (:mod:`biomotion_app._upload_space`: private, per session, removed
+after the session's idle time, never because others uploaded, with per-session
+and total quotas checked before anything is written); any failure while
+extracting (damaged data, a bad CRC, a member larger than it declared, a
+file-system error) removes that folder and becomes one upload error, so a
+failed upload leaves nothing behind.  Nothing is unpickled, and no message
+shows a server path.
 """
 
 from __future__ import annotations
@@ -25,12 +27,9 @@ import csv
 import errno
 import hashlib
 import io
-import os
-import re
 import shutil
 import stat
 import tempfile
-import time
 import unicodedata
 import zipfile
 import zlib
@@ -40,17 +39,14 @@ from pathlib import Path, PurePosixPath
 import pandas as pd
 
 from biomotion.core._table_checks import bidi_problem
+from biomotion_app._upload_space import UploadSpace, new_session_id, upload_root
 
 #: Largest upload accepted (bytes), also ``server.maxUploadSize`` in .streamlit/config.toml.
-MAX_UPLOAD_BYTES = 200 * 1024 * 1024
+MAX_UPLOAD_BYTES = 50 * 1024 * 1024
 #: Members of one zip (a cohort of a few hundred trials has well under this).
 MAX_MEMBERS = 5000
 #: Longest member path (characters) and path component (UTF-8 bytes; most file systems: 255).
 MAX_PATH_CHARS, MAX_NAME_BYTES = 512, 255
-#: Upload folders older than this are removed when a new upload arrives (seconds).
-UPLOAD_MAX_AGE_S = 24 * 3600
-#: At most this many upload folders are kept (the oldest go first).
-MAX_UPLOADS_KEPT = 50
 TRIAL_SUFFIXES = (".bvh", ".mot")
 #: Time-normalised angle tables (``biomotion.read_angle_table``): a trial when its header
 #: has an angle table's layout, else the metadata CSV (a ``.csv``) or notes.
@@ -61,12 +57,8 @@ OTHER_SUFFIXES = (".md",)
 _HEADER_BYTES = 1 << 16
 _COHORT_HEADER = {"subject", "trial", "file"}
 _TRIALS = "trials (.bvh, .mot, or angle tables .csv/.tsv/.txt)"
-UPLOAD_ROOT = "biomotion-uploads"
-#: Server setting: the folder that holds the extraction folders (default ``<tmp>/biomotion-uploads``).
-UPLOADS_ENV = "BIOMOTION_UPLOADS"
 _COMPRESSION = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflate",
                 zipfile.ZIP_BZIP2: "bzip2", zipfile.ZIP_LZMA: "lzma"}
-_FOLDER = re.compile(r"^[0-9a-f]{16}-")  # the extraction folders this module makes
 _REZIP = "re-create the zip (e.g. 'zip -r cohort.zip folder') and upload it again"
 
 
@@ -322,32 +314,14 @@ def _extract(archive: zipfile.ZipFile, info: zipfile.ZipInfo, dest: Path) -> Pat
     return target
 
 
-def remove_old_uploads(base: Path, *, now: float | None = None,
-                       max_age_s: float = UPLOAD_MAX_AGE_S,
-                       keep: int = MAX_UPLOADS_KEPT) -> list[Path]:
-    """Delete extraction folders older than ``max_age_s`` and all but the newest ``keep``.
-
-    Only folders this module made (``<16 hex digits>-...``) are touched.
-    Returns the folders removed.
-    """
-    now = time.time() if now is None else now
-    try:
-        folders = [p for p in base.iterdir()
-                   if _FOLDER.match(p.name) and p.is_dir() and not p.is_symlink()]
-    except OSError:
-        return []
-    folders.sort(key=lambda p: p.stat().st_mtime, reverse=True)
-    removed = []
-    for k, folder in enumerate(folders):
-        if k >= keep or now - folder.stat().st_mtime > max_age_s:
-            shutil.rmtree(folder, ignore_errors=True)
-            removed.append(folder)
-    return removed
+def upload_folder(csv_path: Path, base: Path) -> Path:
+    """The extraction folder (a child of ``base``) that holds an upload's metadata CSV."""
+    return base / Path(csv_path).resolve().relative_to(base.resolve()).parts[0]
 
 
 def unpack(zip_data: bytes, zip_name: str, csv_data: bytes | None = None,
            csv_name: str = "cohort.csv", *, limit: int | None = None,
-           root: Path | None = None) -> Path:
+           root: Path | None = None, space: UploadSpace | None = None) -> Path:
     """Check and extract an uploaded cohort; returns the path of its metadata CSV.
 
     Parameters
@@ -360,8 +334,12 @@ def unpack(zip_data: bytes, zip_name: str, csv_data: bytes | None = None,
     limit : int, optional
         Size limit in bytes (default :data:`MAX_UPLOAD_BYTES`).
     root : Path, optional
-        Parent of the extraction folders (default: ``$BIOMOTION_UPLOADS``, else
-        ``<tmp>/biomotion-uploads``).
+        Parent of the extraction folders, with no quota (tests, scripts).
+    space : UploadSpace, optional
+        The session's upload space (the app): the extraction folder goes in its
+        folder, after its quotas are checked and idle sessions' folders removed.
+        Without ``root`` or ``space``: a space of its own in
+        :func:`~biomotion_app._upload_space.upload_root`.
 
     Raises
     ------
@@ -385,12 +363,21 @@ def unpack(zip_data: bytes, zip_name: str, csv_data: bytes | None = None,
     archive, members, zip_problems, metadata = check_zip(zip_data, zip_name,
                                                          csv_data is not None, limit)
     problems += zip_problems
+    if root is None and space is None:
+        space = UploadSpace(upload_root(), new_session_id())
+    if not problems and space is not None:
+        why = space.quota_problem(sum(i.file_size for i in members) + len(csv_data or b""))
+        if why:
+            problems.append(UploadProblem(zip_name, "", f"over the upload quota: {why}",
+                                          "remove earlier uploads, or upload fewer trials"))
     if problems:
         raise UploadError(problems)
     digest = hashlib.sha256(zip_data + (csv_data or b"")).hexdigest()[:16]
-    base = root or Path(os.environ.get(UPLOADS_ENV) or Path(tempfile.gettempdir()) / UPLOAD_ROOT)
-    base.mkdir(parents=True, exist_ok=True)
-    remove_old_uploads(base)
+    if space is not None:
+        base = space.prepare()
+    else:
+        base = root
+        base.mkdir(mode=0o700, parents=True, exist_ok=True)
     dest = Path(tempfile.mkdtemp(prefix=f"{digest}-", dir=base)).resolve()
     csv_path = None
     info = None

@@ -10,6 +10,7 @@ resolved inside that folder and nowhere else.
 from __future__ import annotations
 
 import os
+import shutil
 import warnings
 from pathlib import Path
 
@@ -19,7 +20,7 @@ import streamlit as st
 import biomotion as bm
 from biomotion.core._table_checks import RowWarning
 from biomotion_app import _shared as sh
-from biomotion_app import _upload
+from biomotion_app import _upload, _upload_space
 from biomotion_app._markdown import literal
 from biomotion_app.data import report_frame
 
@@ -40,8 +41,10 @@ def _outcome(ok: bool, message: str, problems: pd.DataFrame | None = None,
                                 "report": report, "notes": notes}
 
 
-def _try_cohort(csv_path: Path, label: str) -> None:
-    """Validate a cohort CSV and its trials; register it only when it yields observations."""
+def _try_cohort(csv_path: Path, label: str) -> bool:
+    """Validate a cohort CSV and its trials; register it only when it yields observations.
+
+    Returns whether it was registered."""
     src = f"csv:{csv_path}"
     try:
         # a row whose speed or height is somewhat off its trial is a warning naming the row:
@@ -54,26 +57,27 @@ def _try_cohort(csv_path: Path, label: str) -> None:
         sh.cohort.clear()
         _outcome(False, f"{exc.source}: the metadata table has {len(exc.problems)} problem(s); "
                  "the cohort in use is unchanged.", sh.problems_table(exc))
-        return
+        return False
     except bm.DataError as exc:
         _outcome(False, f"{exc}; the cohort in use is unchanged.")
-        return
+        return False
     except OSError as exc:  # its message would carry a server path
         _outcome(False, f"the cohort's files cannot be read ({exc.strerror or 'error'}); the "
                  "cohort in use is unchanged.")
-        return
+        return False
     frame = report_frame(report)
     bad = frame[frame["status"] != "kept"] if "status" in frame.columns else frame.iloc[:0]
     if obs.n_observations < 4:
         _outcome(False, f"only {obs.n_observations} usable observation(s) (the model needs at "
                  "least 4); the cohort in use is unchanged.", report=bad)
-        return
+        return False
     sh.add_user_cohort(label, str(csv_path))
     notes = tuple(dict.fromkeys(sh.public_text(str(w.message)) for w in caught
                                 if issubclass(w.category, RowWarning)))
     _outcome(True, f"'{label}' is now the cohort in use: {obs.n_observations} observations"
              + (f"; {len(bad)} trial(s) skipped (see below)." if len(bad) else "."),
              report=bad if len(bad) else None, notes=notes)
+    return True
 
 
 def check_upload() -> None:
@@ -89,14 +93,31 @@ def check_upload() -> None:
         _outcome(False, f"The name for this cohort: {why}; the cohort in use is unchanged.")
         return
     label = f"upload: {label}"
+    space = sh.upload_space()
     try:
         csv_path = _upload.unpack(zip_file.getvalue(), zip_file.name,
                                   None if csv_file is None else csv_file.getvalue(),
-                                  "cohort.csv" if csv_file is None else csv_file.name)
+                                  "cohort.csv" if csv_file is None else csv_file.name,
+                                  space=space)
     except _upload.UploadError as exc:
         _outcome(False, f"{exc}; the cohort in use is unchanged.", exc.to_frame())
         return
-    _try_cohort(csv_path, label)
+    if _try_cohort(csv_path, label):
+        st.session_state.pop(sh.EXPIRED, None)
+    else:  # a rejected cohort keeps no folder (nor any quota) on the server
+        shutil.rmtree(_upload.upload_folder(csv_path, space.folder), ignore_errors=True)
+
+
+def remove_uploads() -> None:
+    """Button callback: delete this session's uploads and forget their cohorts."""
+    space = sh.upload_space()
+    users = st.session_state.get(sh.USER_COHORTS, {})
+    kept = {k: v for k, v in users.items() if not (v.startswith("csv:") and space.owns(v[4:]))}
+    space.remove()
+    st.session_state[sh.USER_COHORTS] = kept
+    if st.session_state.get(sh.COHORT_KEY) not in kept:
+        st.session_state[sh.COHORT_KEY] = sh.DEFAULT_COHORT
+    _outcome(True, f"Removed {len(users) - len(kept)} upload(s) of yours from the server.")
 
 
 def _server_path(base: Path, text: str) -> tuple[Path | None, str]:
@@ -171,7 +192,15 @@ def render() -> None:
     c2.file_uploader("Metadata (.csv, optional when inside the zip)", type=["csv"],
                      key="own_csv")
     st.text_input("Name for this cohort (optional)", key="own_label")
-    st.button("Check and use", key="own_check", type="primary", on_click=check_upload)
+    c1, c2 = st.columns(2)
+    c1.button("Check and use", key="own_check", type="primary", on_click=check_upload)
+    if any(v.startswith("csv:") and sh.upload_space().owns(v[4:])
+           for v in st.session_state.get(sh.USER_COHORTS, {}).values()):
+        c2.button("Remove my uploads", key="own_remove", on_click=remove_uploads,
+                  help="Deletes your uploaded cohorts from the server now")
+    st.caption(f"Your uploads are yours: kept in a folder of this session only, up to "
+               f"{_upload_space.SESSION_QUOTA_BYTES // 2**20} MB unpacked, and removed after "
+               f"{_upload_space.IDLE_S / 3600:g} h without use.")
     if server_folders() is not None:  # off unless the server's operator turns it on
         with st.expander("Or use a cohort folder on this server"):
             st.text_input("Folder or cohort CSV, relative to the folder the server shares",

@@ -1321,21 +1321,6 @@ def test_broken_trial_in_an_upload_is_named_without_a_server_path(base, tmp_path
     assert reason.startswith("trials/b.bvh: ") and str(root) not in reason
 
 
-def test_old_uploads_are_removed(base, tmp_path):
-    from biomotion_app import _upload
-
-    root = tmp_path / "uploads"
-    first = _uploaded(base, root, GOOD_CSV.decode()).parent
-    other = root / "not-ours"
-    other.mkdir()
-    old = os.stat(first).st_mtime - _upload.UPLOAD_MAX_AGE_S - 10
-    os.utime(first, (old, old))
-    second = _uploaded(base, root, GOOD_CSV.decode() + "\n").parent
-    assert not first.exists() and second.exists() and other.exists()
-    removed = _upload.remove_old_uploads(root, keep=0)
-    assert removed == [second] and other.exists()
-
-
 # --------------------------------------------------------------------------- correct accepts
 
 def test_valid_variants_are_accepted(base, tmp_path, capsys):
