@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import shutil
 import sys
+import time
 import traceback
 import warnings
 from collections.abc import Callable
@@ -207,11 +208,28 @@ def trials_on_disk(src: str) -> bool:
     return bool(table.loc[src, "on_disk"])
 
 
+def cpu_budget(seconds: float) -> Progress:
+    """A progress callback that stops a computation (a DataError saying so) once this
+    thread has used more than ``seconds`` of CPU since the callback was made."""
+    start = time.thread_time()
+
+    def check(done: int, total: int) -> None:
+        if time.thread_time() - start > seconds:
+            raise bm.DataError(
+                f"steps 1-3 stopped after {done} of {total} trials: this upload needs more "
+                f"than the {seconds:g} s of server CPU one upload may use (docs/security.md); "
+                "upload fewer or shorter trials, or run 'biomotion cycles' on your own machine")
+
+    return check
+
+
 @st.cache_data(show_spinner="Extracting normalised strides (steps 1-3)...", max_entries=8)
 def observations(src: str, n_samples: int = N_SAMPLES):
-    """(Observations, CleaningReport) of a cohort."""
+    """(Observations, CleaningReport) of a cohort; an upload's steps 1-3 stop after
+    ``bm.LIMITS["upload_cpu_s"]`` of CPU (:func:`cpu_budget`)."""
     if src.startswith("csv:"):
-        return bm.extract_observations(cohort(src), n_samples=n_samples)
+        return bm.extract_observations(cohort(src), n_samples=n_samples,
+                                       progress=cpu_budget(bm.LIMITS["upload_cpu_s"][1]))
     return bm.load_observations(src, n_samples=n_samples)
 
 

@@ -29,6 +29,7 @@ import hashlib
 import io
 import shutil
 import stat
+import struct
 import tempfile
 import unicodedata
 import zipfile
@@ -38,13 +39,18 @@ from pathlib import Path, PurePosixPath
 
 import pandas as pd
 
+from biomotion.core._limits import MAX_ZIP_DIRECTORY_BYTES, MAX_ZIP_MEMBERS
 from biomotion.core._table_checks import bidi_problem
 from biomotion_app._upload_space import UploadSpace, new_session_id, upload_root
 
 #: Largest upload accepted (bytes), also ``server.maxUploadSize`` in .streamlit/config.toml.
 MAX_UPLOAD_BYTES = 50 * 1024 * 1024
-#: Members of one zip (a cohort of a few hundred trials has well under this).
-MAX_MEMBERS = 5000
+#: Members of one zip (a cohort of a few hundred trials has well under this), and bytes of
+#: its central directory: both read from the end-of-central-directory record first.
+MAX_MEMBERS, MAX_DIRECTORY_BYTES = MAX_ZIP_MEMBERS, MAX_ZIP_DIRECTORY_BYTES
+_EOCD = struct.Struct("<4s4H2LH")  # end of central directory (APPNOTE 4.3.16)
+_EOCD64_LOCATOR = struct.Struct("<4sLQL")  # zip64 end of central directory locator (4.3.15)
+_EOCD64 = struct.Struct("<4sQ2H2L4Q")  # zip64 end of central directory record (4.3.14)
 #: Longest member path (characters) and path component (UTF-8 bytes; most file systems: 255).
 MAX_PATH_CHARS, MAX_NAME_BYTES = 512, 255
 TRIAL_SUFFIXES = (".bvh", ".mot")
@@ -177,6 +183,44 @@ def _kind(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> str | None:
     return "other"
 
 
+def directory_size(data: bytes) -> tuple[int, int] | None:
+    """(entries, central-directory bytes) a zip declares in its end-of-central-directory
+    record (zip64 when it points to one), read from the last 64 KiB only, or None when no
+    such record is found (then :mod:`zipfile` says what is wrong).
+
+    Cheap whatever the zip holds: nothing of the directory itself is read, so a
+    directory of a million entries is refused before :mod:`zipfile` parses it.
+    """
+    # the record zipfile itself uses: at the very end when there is no comment, else
+    # the last signature in the tail (zipfile._EndRecData)
+    at = len(data) - _EOCD.size
+    if at < 0 or data[at:at + 4] != b"PK\x05\x06" or data[-2:] != b"\0\0":
+        at = data.rfind(b"PK\x05\x06", max(0, len(data) - _EOCD.size - 0xFFFF))
+        if at < 0 or len(data) - at < _EOCD.size:
+            return None
+    _, _, _, _, entries, size, _, _ = _EOCD.unpack_from(data, at)
+    # zip64: a locator just before, and its record just before the locator
+    loc = at - _EOCD64_LOCATOR.size
+    where = loc - _EOCD64.size
+    if where >= 0 and data[loc:loc + 4] == b"PK\x06\x07" \
+            and data[where:where + 4] == b"PK\x06\x06":
+        entries, size = _EOCD64.unpack_from(data, where)[7:9]
+    return entries, size
+
+
+def _directory_problem(data: bytes) -> str | None:
+    """Why the zip's declared directory is too large to parse, or None."""
+    declared = directory_size(data)
+    if declared is None:
+        return None
+    entries, size = declared
+    if entries > MAX_MEMBERS:
+        return f"{entries} members; at most {MAX_MEMBERS}"
+    if size > MAX_DIRECTORY_BYTES:
+        return f"a central directory of {_mb(size)}; at most {_mb(MAX_DIRECTORY_BYTES)}"
+    return None
+
+
 def check_zip(data: bytes, zip_name: str, has_csv: bool, limit: int) -> tuple[
         zipfile.ZipFile | None, list[zipfile.ZipInfo], list[UploadProblem], str | None]:
     """Open the zip and list its problems.
@@ -197,6 +241,11 @@ def check_zip(data: bytes, zip_name: str, has_csv: bool, limit: int) -> tuple[
         problems.append(UploadProblem(zip_name, "", f"{_mb(len(data))} is over the "
                                       f"{_mb(limit)} limit",
                                       "upload fewer or shorter trials"))
+        return None, [], problems, None
+    too_big = _directory_problem(data)
+    if too_big:
+        problems.append(UploadProblem(zip_name, "", f"{too_big} (docs/security.md)",
+                                      "upload fewer files"))
         return None, [], problems, None
     try:
         archive = zipfile.ZipFile(io.BytesIO(data))

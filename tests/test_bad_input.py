@@ -226,7 +226,7 @@ BVH_CASES = [
     bvh("frames-negative", _set(_frames, "Frames: -5"), "-5", "Frames"),
     bvh("frames-zero", _set(_frames, "Frames: 0"), "Frames: 0"),
     bvh("frames-float", _set(_frames, "Frames: 1e9"), "1e9"),
-    bvh("frames-too-many", _set(_frames, "Frames: 999999999"), "999999999", "truncated"),
+    bvh("frames-too-many", _set(_frames, "Frames: 999999999"), "999999999", "at most 100000 frames"),
     bvh("frames-too-few", _set(_frames, "Frames: 10"), "Frames: 10"),
     bvh("frame-time-missing", lambda ls: ls[:_frame_time(ls)] + ls[_frame_time(ls) + 1:],
         "Frame Time"),

@@ -401,7 +401,8 @@ def test_frames_count_not_matching_lines(tmp_path, good_text):
                                         rf"\(lines {first}-{first + 2}\)"):
         bm.read_bvh(_write(tmp_path, "\n".join(lines[:-1])))
     text = good_text.replace("Frames: 4", "Frames: 3")
-    with pytest.raises(DataError, match="'Frames: 3' but 4 frame lines follow"):
+    with pytest.raises(DataError, match=rf"'Frames: 3' but more frame lines follow \(line "
+                                        rf"{first + 3} would be frame 4\)"):
         bm.read_bvh(_write(tmp_path, text))
     text = good_text.replace("Frames: 4", "Frames: four")
     with pytest.raises(DataError, match="Frames: 'four' is not a whole number"):

@@ -68,8 +68,8 @@ def _text(path: Path, what: str) -> str:
                         f"line {line}") from None
 
 
-def read_table(path, *, sep: str = ",", what: str = "table",
-               skip_initial_space: bool = True) -> tuple[pd.DataFrame, np.ndarray]:
+def read_table(path, *, sep: str = ",", what: str = "table", skip_initial_space: bool = True,
+               max_rows: int | None = None) -> tuple[pd.DataFrame, np.ndarray]:
     """A delimited text table as strings, with the file line of each row.
 
     Parameters
@@ -82,6 +82,8 @@ def read_table(path, *, sep: str = ",", what: str = "table",
         What the table is, for messages (e.g. ``"cohort table"``).
     skip_initial_space : bool
         Drop spaces after a separator.
+    max_rows : int, optional
+        Refuse a table with more rows than this, counted while it is read.
 
     Returns
     -------
@@ -112,6 +114,9 @@ def read_table(path, *, sep: str = ",", what: str = "table",
                 continue  # a blank line
             records.append(record)
             lines.append(start)
+            if max_rows is not None and len(records) > max_rows + 1:
+                raise DataError(f"more than {max_rows} rows; a {what} may have at most "
+                                f"{max_rows} (docs/security.md)", src, f"line {start}")
     except csv.Error as exc:
         raise DataError(f"cannot parse the {what} ({exc}); expected "
                         f"{_SEPARATORS.get(sep, repr(sep))}-separated values",

@@ -20,6 +20,17 @@ MIN_FPS, MAX_FPS = 10.0, 1000.0
 MAX_CYCLES = 1000
 #: Frames of one written motion (about 69 min at 120 Hz; 300 MB of BVH text).
 MAX_FRAMES = 500_000
+#: Frames of one trial that is read (BVH, .mot): about 14 min at 120 Hz; checked from the
+#: header and while the frame lines are read, before any array is made.
+MAX_READ_FRAMES = 100_000
+#: Rows of one cohort table (a lab's cohort has hundreds; counted while the CSV is read).
+MAX_COHORT_ROWS = 10_000
+#: Members of an uploaded zip, and bytes of its central directory, both read from the
+#: end-of-central-directory record before the directory is parsed.
+MAX_ZIP_MEMBERS = 5000
+MAX_ZIP_DIRECTORY_BYTES = 4 * 2**20
+#: Server CPU seconds steps 1-3 of one uploaded cohort may take in the app.
+MAX_UPLOAD_CPU_S = 60.0
 #: Samples per normalised stride (N).
 MIN_SAMPLES, MAX_SAMPLES = 4, 1000
 #: Horn's parallel-analysis iterations.
@@ -54,6 +65,16 @@ LIMITS: dict[str, tuple[float, float, str, str]] = {
     "fps": (MIN_FPS, MAX_FPS, "Hz", "frame rate of a written motion (generate --fps)"),
     "cycles": (1, MAX_CYCLES, "cycles", "looped cycles of a written motion (generate --cycles)"),
     "frames": (1, MAX_FRAMES, "frames", "frames of one written motion (cycles x stride x fps)"),
+    "read_frames": (1, MAX_READ_FRAMES, "frames", "frames of one trial read (BVH Frames: "
+                    "line and frame lines, .mot rows)"),
+    "cohort_rows": (1, MAX_COHORT_ROWS, "rows", "rows of one cohort table (each file once; "
+                    "a static_file named by several rows is read once)"),
+    "zip_members": (0, MAX_ZIP_MEMBERS, "members", "members of an uploaded zip (app), from "
+                    "its end-of-central-directory record"),
+    "zip_directory_bytes": (0, MAX_ZIP_DIRECTORY_BYTES, "bytes", "central directory of an "
+                            "uploaded zip (app), from its end-of-central-directory record"),
+    "upload_cpu_s": (0, MAX_UPLOAD_CPU_S, "s", "server CPU time of steps 1-3 of one uploaded "
+                     "cohort (app)"),
     "samples": (MIN_SAMPLES, MAX_SAMPLES, "samples", "samples per normalised stride "
                 "(cycles --samples; an observations table's variable@sample columns)"),
     "pa_iterations": (1, MAX_PA_ITERATIONS, "iterations",

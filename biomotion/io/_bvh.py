@@ -27,7 +27,7 @@ from ._bvh_mapping import LENGTH_UNITS, MAPPINGS, to_canonical
 from ._plausibility import check_angle_units, check_frame_time
 from ..core._errors import DataError
 from ..core._atomic import atomic_write
-from ..core._limits import MAX_ABS_VALUE
+from ..core._limits import MAX_ABS_VALUE, MAX_READ_FRAMES
 from ..core._motion import Motion
 from ..core._skeleton import PARENTS, SEGMENTS, VARIABLES, Skeleton
 
@@ -266,6 +266,10 @@ def _parse_motion(lines: list[str], motion_line: int, joints: list[BvhJoint],
     if n_frames <= 0:
         raise DataError(f"Frames: {n_frames}: the file has no motion; expected at least 1 frame",
                         source, where)
+    if n_frames > MAX_READ_FRAMES:
+        raise DataError(f"Frames: {n_frames}; a trial read may have at most {MAX_READ_FRAMES} "
+                        "frames (docs/security.md): cut the trial to its running part",
+                        source, where)
     text, time_no = _header_value(lines, frames_no + 1, "Frame Time:", source)
     try:
         frame_time = float(text)
@@ -279,13 +283,19 @@ def _parse_motion(lines: list[str], motion_line: int, joints: list[BvhJoint],
 
     channels = [f"{j.name} {c}" for j in joints for c in j.channels]
     n_channels = len(channels)
-    rows = [(no, line) for no, line in enumerate(lines[time_no + 1:], time_no + 2)
-            if line.strip()]
-    for no, line in rows:
+    rows = []
+    for no, line in enumerate(lines[time_no + 1:], time_no + 2):
         count = len(line.split())
+        if not count:
+            continue
         if count != n_channels:
             raise DataError(f"frame line has {count} values; expected {n_channels}, one per "
                             "channel declared in the HIERARCHY", source, f"line {no}")
+        if len(rows) == n_frames:  # stop reading: more lines than declared
+            raise DataError(f"'Frames: {n_frames}' but more frame lines follow (line {no} "
+                            f"would be frame {n_frames + 1}); the count must match the lines",
+                            source, where)
+        rows.append((no, line))
     if len(rows) != n_frames:
         span = f"lines {rows[0][0]}-{rows[-1][0]}" if rows else "none"
         raise DataError(f"'Frames: {n_frames}' but {len(rows)} frame lines follow ({span}); "

@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from ..core._csv import read_table
+from ..core._limits import MAX_COHORT_ROWS
 from ..core._errors import CohortError, DataError, Problem
 from ..core._body_values import value_problem
 from ..core._design import SEX_EXPECTED, sex_label
@@ -498,7 +499,7 @@ def read_cohort(csv_path, *, allow_unknown_sex: bool = False, confine: bool = Fa
         raise DataError(f"cohort file not found{where}; expected a CSV with "
                         f"columns {', '.join(COHORT_COLUMNS)}", source)
     try:
-        df, lines = read_table(path, what="cohort table")
+        df, lines = read_table(path, what="cohort table", max_rows=MAX_COHORT_ROWS)
     except DataError as exc:
         raise DataError(exc.message, source, exc.location) from None
     return Cohort.from_frame(df, path.parent, path.stem, allow_unknown_sex=allow_unknown_sex,

@@ -21,6 +21,7 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from ..core._errors import DataError
+from ..core._limits import MAX_READ_FRAMES
 from ..core._ground import _FOOT_POINTS, foot_points
 from ..core._motion import Motion
 from ..core._skeleton import N_VARIABLES, VARIABLES, Skeleton
@@ -159,6 +160,10 @@ def _parse_table(lines: list[str], start: int, source: str) -> tuple[list[str], 
                             "a finite number (fill gaps before import)", source, f"line {n}")
         rows.append(row)
         line_numbers.append(n)
+        if len(rows) > MAX_READ_FRAMES:
+            raise DataError(f"more than {MAX_READ_FRAMES} frames; a trial read may have at most "
+                            f"{MAX_READ_FRAMES} (docs/security.md): cut the trial to its "
+                            "running part", source, f"line {n}")
     if len(rows) < 2:
         raise DataError(f"{len(rows)} data row(s); expected at least 2 frames", source)
     return labels, np.array(rows), line_numbers

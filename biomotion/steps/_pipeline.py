@@ -117,6 +117,25 @@ def _read_static(path, length_unit="cm"):
     raise DataError(f"static trial type {ext!r} not supported; expected .bvh or .mot", str(path))
 
 
+def _static_reader(length_unit="cm"):
+    """``read(path)``: :func:`_read_static` once per file (its motion or its error), however
+    many rows of a cohort name that standing trial (docs/security.md)."""
+    done: dict = {}
+
+    def read(path):
+        if path not in done:
+            try:
+                done[path] = (_read_static(path, length_unit), None)
+            except (DataError, OSError) as exc:
+                done[path] = (None, exc)
+        motion, error = done[path]
+        if error is not None:
+            raise error
+        return motion
+
+    return read
+
+
 def _worst(violations: pd.DataFrame) -> pd.Series:
     excess = np.maximum(violations["low"] - violations["value"],
                         violations["value"] - violations["high"])
@@ -134,10 +153,10 @@ def _rom_reason(violations: pd.DataFrame) -> str:
 
 
 def _process_motion(motion, row, cohort, i, n_samples, speed_tolerance, rom_limits, rec,
-                    stride_choice="median"):
+                    stride_choice="median", read_static=None):
     static = cohort.static_path(i) if hasattr(cohort, "static_path") else None
-    reference = (_read_static(static, getattr(cohort, "length_unit", "cm"))
-                 if static is not None else None)
+    read_static = read_static or _static_reader(getattr(cohort, "length_unit", "cm"))
+    reference = read_static(static) if static is not None else None
     motion, offsets = correct_offsets(motion, reference=reference)
     rec["offset_reference"] = offsets.name
     rec["max_abs_offset_deg"] = float(np.abs(offsets).max())
@@ -267,6 +286,7 @@ def extract_observations(cohort, *, n_samples: int = 50, speed_tolerance: float 
     if not 0 < float(speed_tolerance) < 1:
         raise ValueError(f"speed_tolerance={speed_tolerance!r}; expected a fraction in (0, 1)")
     records, strides, metas, observed = [], [], [], np.zeros(N_VARIABLES, bool)
+    read_static = _static_reader(getattr(cohort, "length_unit", "cm"))
     for i in range(len(cohort)):
         row = cohort.meta.iloc[i]
         rec = {c: np.nan for c in REPORT_COLUMNS}
@@ -275,7 +295,7 @@ def extract_observations(cohort, *, n_samples: int = 50, speed_tolerance: float 
             trial = cohort.load_trial(i)
             if hasattr(trial, "frame_time"):
                 out = _process_motion(trial, row, cohort, i, n_samples, speed_tolerance,
-                                      rom_limits, rec, stride_choice)
+                                      rom_limits, rec, stride_choice, read_static)
             else:
                 out = _process_strides(trial, row, n_samples, rom_limits, rec, stride_choice)
         except Exception as exc:  # noqa: BLE001 - one trial's failure never sinks a cohort
