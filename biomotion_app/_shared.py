@@ -355,11 +355,31 @@ def validation_params(preset: str, pa_iterations: int, seed: int) -> dict:
     return {"random_state": seed}
 
 
+@st.cache_data(show_spinner="Counting the PCs each fold retains...", max_entries=256)
+def fold_components(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
+                    seed: int) -> tuple[int, ...]:
+    """``bm.fold_components``: the PCs each validation fold retains with these settings
+    (step 4 only: well under a second on the bundled cohorts)."""
+    return bm.fold_components(observations(src, n_samples)[0], protocol, preset=preset,
+                              generator_params=validation_params(preset, pa_iterations, seed))
+
+
 def validation_key(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
                    seed: int) -> tuple:
-    """The progress-cache key of a validation run (the settings that change it:
-    :func:`settings_used`)."""
-    return (src, n_samples, protocol, preset, *settings_used(preset, pa_iterations, seed))
+    """The key of a validation run: what determines its result, not the seed that
+    produced it (``bm.validation_identity``).  A preset that predicts from every PC:
+    the cohort, protocol and preset; one whose step 5 works per PC: those and the PCs
+    each fold retains (:func:`fold_components`), so that students whose seeds retain the
+    same PCs share one run; a data-driven parallel-analysis null (``matched``): the
+    iterations and seed too."""
+    base = (src, n_samples, protocol, preset)
+    if settings_free(preset):
+        return base
+    params = {**bm.preset_params(preset), **validation_params(preset, pa_iterations, seed)}
+    if params.get("pa_null", "identity") != "identity":
+        return (*base, int(pa_iterations), int(seed))
+    return (*base, "pcs", fold_components(src, n_samples, protocol, preset, pa_iterations,
+                                          seed))
 
 
 def _validation_store():
@@ -367,24 +387,41 @@ def _validation_store():
     return _progress_cache.store("validation", 16)
 
 
-def validation_done(*key) -> bool:
-    """Whether the run of :func:`validation_key` ``key`` is stored on this server."""
-    return validation_key(*key) in _validation_store()
+def validation_done(*args) -> bool:
+    """Whether the run of these :func:`validation_key` arguments is held by this server."""
+    return validation_key(*args) in _validation_store()
 
 
-def validation(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
-               seed: int, progress: Progress | None = None):
-    """ValidationResults of a protocol for one generator preset, computed once per server
-    and key (see :func:`validation_params`).
+def validation_run(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
+                   seed: int, progress: Progress | None = None):
+    """(ValidationResults, stored) of a protocol for one generator preset: computed once
+    per server and :func:`validation_key`; ``stored`` when it was not computed for this
+    call (held by the server, or read from the data cache, where the bundled cohorts'
+    runs are kept: ``bm.stored_validate``, ``biomotion cache --warm``).
 
     ``progress(done, total)`` as in :func:`parallel`; the result is shared.
     """
     key = validation_key(src, n_samples, protocol, preset, pa_iterations, seed)
-    return _validation_store().get_or_compute(
-        key, lambda p: bm.validate(observations(src, n_samples)[0], protocol, preset=preset,
-                                   generator_params=validation_params(*key[3:]), progress=p,
-                                   sample_seed=SAMPLE_SEED),
-        progress)
+    held = key in _validation_store()
+
+    def compute(p):
+        obs = observations(src, n_samples)[0]
+        params = validation_params(preset, pa_iterations, seed)
+        if src.startswith("csv:"):  # an upload: kept in this server's memory only
+            return bm.validate(obs, protocol, preset=preset, generator_params=params,
+                               progress=p, sample_seed=SAMPLE_SEED), False
+        return bm.stored_validate(obs, protocol, preset=preset, generator_params=params,
+                                  sample_seed=SAMPLE_SEED, progress=p,
+                                  components=key[5] if key[4:5] == ("pcs",) else None)
+
+    res, from_disk = _validation_store().get_or_compute(key, compute, progress)
+    return res, held or from_disk
+
+
+def validation(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
+               seed: int, progress: Progress | None = None):
+    """The ValidationResults of :func:`validation_run` (shared: never mutate it)."""
+    return validation_run(src, n_samples, protocol, preset, pa_iterations, seed, progress)[0]
 
 
 #: Seed of the sampled individuals a validation run draws for each held-out observation
@@ -404,16 +441,23 @@ def band_coverage(src: str, n_samples: int, preset: str, pa_iterations: int,
     ...) indexed by (kind, group), from the leave-one-runner-out validation of these
     settings; None when that validation has not run on this server (nothing is computed
     here), empty when the model has no band."""
-    key = validation_key(src, n_samples, "loso", preset, pa_iterations, seed)
-    if not validation_done(*key):
+    args = (src, n_samples, "loso", preset, pa_iterations, seed)
+    if not validation_done(*args):
         return None
-    cov = validation(*key).band_coverage
+    cov = validation(*args).band_coverage
     return cov[cov["model"] == "generator"].set_index(["kind", "group"])
 
 
-@st.cache_data(show_spinner=False, max_entries=16)
 def validation_report(src: str, n_samples: int, protocol: str, preset: str,
                       pa_iterations: int, seed: int) -> dict:
+    """:func:`_validation_report` of the run of these settings, computed once per
+    :func:`validation_key` (seeds that retain the same PCs share it)."""
+    args = (src, n_samples, protocol, preset, pa_iterations, seed)
+    return _validation_report(validation_key(*args), args)
+
+
+@st.cache_data(show_spinner=False, max_entries=16)
+def _validation_report(key: tuple, _args: tuple) -> dict:
     """What the Validation page reads from a run, computed once per run: ``summary``
     (text), ``stats`` (tidy table), ``tables`` (metric -> ``res.table(metric)``: every
     model's mean and its ratio to each baseline, for :data:`VALIDATION_METRICS`),
@@ -423,8 +467,9 @@ def validation_report(src: str, n_samples: int, protocol: str, preset: str,
     each baseline by RMSE, with its interval over runners), ``duration`` (stride-duration
     accuracy) and ``worst``
     (held-out observations by the mean RMSE of their moving angle curves, deg, worst
-    first).  Call after :func:`validation`."""
-    res = validation(src, n_samples, protocol, preset, pa_iterations, seed)
+    first).  Call after :func:`validation`; ``_args`` (not hashed: ``key`` is) are the
+    settings that name the run."""
+    res = validation(*_args)
     moving = res.per_curve[(res.per_curve["kind"] == "angle") & res.per_curve["moving"]]
     groups = (moving[moving["group"] != ""].groupby(["model", "group"], sort=False)
               [["sem", "rmse", "icc"]].mean().reset_index())

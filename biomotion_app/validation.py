@@ -241,12 +241,30 @@ def icc_comparison(stats: pd.DataFrame) -> str:
             f"for the model, {rmse['mean_cycle']:.2f} deg for the mean cycle).")
 
 
+STORED = "val_stored"  # session key: presets whose shown run was stored, not computed now
+
+
 def run(src: str, protocol: str, preset: str, pa: int, seed: int):
-    """One preset's validation, with a progress bar while it runs."""
+    """One preset's validation, with a progress bar while it runs; notes in the session
+    whether it was a stored run (:func:`biomotion_app._shared.validation_run`)."""
     progress, done = progress_bar(f"Refitting the folds ({preset} preset)")
-    res = sh.validation(src, sh.N_SAMPLES, protocol, preset, pa, seed, progress)
+    res, stored = sh.validation_run(src, sh.N_SAMPLES, protocol, preset, pa, seed, progress)
     done()
+    shown = st.session_state.setdefault(STORED, {})
+    shown[preset] = stored
     return res
+
+
+def stored_text(stored: dict[str, bool], preset_pcs: bool) -> str:
+    """The caption saying which of the shown runs are stored results."""
+    if not any(stored.values()):
+        return ""
+    names = ", ".join(p for p, s in stored.items() if s)
+    why = (" A run is kept by what determines it (cohort, method, protocol and, for the "
+           "PLS methods, the PCs each fold retains), so seeds that retain the same PCs share "
+           "it." if preset_pcs else "")
+    return (f"Stored result ({names}): computed once on this server or ahead of time "
+            f"(`biomotion cache --warm`), not recomputed for you.{why}")
 
 
 def comparison_section(reports: dict[str, dict], res, buttons=lambda: None) -> None:
@@ -331,7 +349,8 @@ def requested_results(src: str, protocol: str, pa: int, seed: int) -> dict:
     out = {}
     for preset in on_request_presets(protocol):
         key = sh.validation_key(src, sh.N_SAMPLES, protocol, preset, pa, seed)
-        if key in st.session_state.get(REQUESTED, set()) or sh.validation_done(*key):
+        if key in st.session_state.get(REQUESTED, set()) or sh.validation_done(
+                src, sh.N_SAMPLES, protocol, preset, pa, seed):
             out[preset] = run(src, protocol, preset, pa, seed)
     return out
 
@@ -440,8 +459,12 @@ def render() -> None:
     src = sh.source()
     _, pa, seed = sh.model_settings()
     obs = sh.observations(src, sh.N_SAMPLES)[0]
+    st.session_state[STORED] = {}
     results = {p: run(src, protocol, p, pa, seed) for p in instant_presets(protocol)}
     results.update(requested_results(src, protocol, pa, seed))
+    note = stored_text(st.session_state[STORED], any(not sh.settings_free(p) for p in results))
+    if note:
+        st.caption(note)
     reports = {p: sh.validation_report(src, sh.N_SAMPLES, protocol, p, pa, seed)
                for p in results}
     first = next(iter(results.values()))

@@ -38,7 +38,7 @@ from ._folds import centred_gram, fold_gram, folds
 from ._results import DURATION_MODELS, VALIDATION_MODELS, ValidationResults
 from ._scoring import MOVING_SD_DEG, band_coverage, score_predictions, scoring_masks
 
-__all__ = ["validate"]
+__all__ = ["validate", "fold_components"]
 
 _INPUTS = ["age", "sex", "height_m", "weight_kg", "speed_m_s"]
 
@@ -166,6 +166,40 @@ def validate(obs: Observations, protocol: str = "loso", *, holdout: Observations
                     progress(done, len(plan.folds))
     notes = list(dict.fromkeys(str(w.message) for w in caught))
     return _collect(plan, outputs, notes, moving_sd_deg, preset)
+
+
+def fold_components(obs: Observations, protocol: str = "loso", *, preset: str | None = None,
+                    generator_params: dict | None = None) -> tuple[int, ...]:
+    """The principal components the generator retains in each fold of
+    ``validate(obs, protocol, preset=preset, generator_params=generator_params)``.
+
+    Step 4 only (each fold's PCA and parallel analysis, the references shared by training
+    size as :func:`validate` shares them).
+    The seed and the iteration count of the parallel analysis change a validation
+    only through these counts (nothing else in a fit is random), so two seeds with the
+    same counts have the same validation: a cache may key it by the counts instead
+    (the app does; tests/test_validation_cache.py checks the claim).
+
+    Returns
+    -------
+    tuple of int
+        One count per fold, in :func:`biomotion.folds` order.
+    """
+    from ..model._generator import BioMotionGenerator, _step4
+
+    plan = _plan(obs, protocol, None, preset, generator_params, (), None, {}, MOVING_SD_DEG)
+    params = plan.generators["generator"].params
+    counts = []
+    with _blas_threads(obs.W.size), warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "retained no component": a count of 0
+        for train_idx, _ in plan.folds:
+            gen = BioMotionGenerator(**params)
+            _, k = _step4(gen, plan.obs.subset(train_idx), fold_gram(plan.gram, train_idx),
+                          plan.pa_references.get(len(train_idx)), [])
+            if gen.parallel_ is not None:
+                plan.pa_references.setdefault(len(train_idx), gen.parallel_)
+            counts.append(int(k))
+    return tuple(counts)
 
 
 def _plan(obs, protocol, holdout, preset, generator_params, compare, pool_with, baselines,
