@@ -355,13 +355,24 @@ def validation_params(preset: str, pa_iterations: int, seed: int) -> dict:
     return {"random_state": seed}
 
 
-@st.cache_data(show_spinner="Counting the PCs each fold retains...", max_entries=256)
+#: Generator parameters that decide step 4's count (the PCs retained), whatever step 5 does.
+_STEP4_PARAMS = ("n_components", "pa_method", "pa_quantile", "pa_null", "pa_iterations",
+                 "random_state")
+
+
 def fold_components(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
                     seed: int) -> tuple[int, ...]:
-    """``bm.fold_components``: the PCs each validation fold retains with these settings
-    (step 4 only: well under a second on the bundled cohorts)."""
-    return bm.fold_components(observations(src, n_samples)[0], protocol, preset=preset,
-                              generator_params=validation_params(preset, pa_iterations, seed))
+    """``bm.fold_components``: the PCs each validation fold retains with these settings;
+    computed once per step-4 setting, so the two PLS presets of one seed share it."""
+    params = {**bm.preset_params(preset), **validation_params(preset, pa_iterations, seed)}
+    return _fold_components(src, n_samples, protocol,
+                            tuple((k, params[k]) for k in _STEP4_PARAMS if k in params))
+
+
+@st.cache_data(show_spinner="Counting the PCs each fold retains...", max_entries=256)
+def _fold_components(src: str, n_samples: int, protocol: str, step4: tuple) -> tuple[int, ...]:
+    return bm.fold_components(observations(src, n_samples)[0], protocol,
+                              generator_params=dict(step4))
 
 
 def validation_key(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,

@@ -49,7 +49,9 @@ def test_two_seeds_that_retain_the_same_pcs_share_one_validation(obs, tmp_path, 
                         sample_seed=0)
     pd.testing.assert_frame_equal(fresh.per_curve, second.per_curve)
     pd.testing.assert_frame_equal(fresh.per_observation, second.per_observation)
-    assert fresh.summary() == second.summary() == first.summary()
+    pd.testing.assert_frame_equal(fresh.stats(), second.stats())
+    # the folds run in two threads: their warnings arrive in either order
+    assert set(fresh.notes) == set(second.notes) == set(first.notes)
 
 
 def test_the_key_holds_what_determines_a_run_and_not_the_seed(obs):

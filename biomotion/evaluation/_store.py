@@ -26,7 +26,7 @@ from pathlib import Path
 from ..core._motion import Observations
 from ._results import ValidationResults
 from ._results_io import FORMAT, load_validation, save_validation
-from ._validation import fold_components, validate
+from ._validation import data_hash, fold_components, validate
 
 __all__ = ["validation_identity", "stored_validate"]
 
@@ -45,14 +45,6 @@ def _code_hash() -> str:
         for path in sorted((package / name).rglob("*.py")):
             digest.update(path.relative_to(package).as_posix().encode())
             digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
-
-
-def data_hash(obs: Observations) -> str:
-    """SHA-256 (hex, 16 digits) of the observations' strides and metadata."""
-    digest = hashlib.sha256(obs.W.tobytes())
-    digest.update(str(obs.W.shape).encode())
-    digest.update(obs.meta.to_csv(index=False).encode())
     return digest.hexdigest()[:16]
 
 

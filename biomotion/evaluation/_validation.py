@@ -21,9 +21,13 @@ recomputed.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import hashlib
 import os
+import threading
 import time
 import warnings
+from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
@@ -168,36 +172,78 @@ def validate(obs: Observations, protocol: str = "loso", *, holdout: Observations
     return _collect(plan, outputs, notes, moving_sd_deg, preset)
 
 
+def data_hash(obs: Observations) -> str:
+    """SHA-256 (hex, 16 digits) of observations' strides and metadata: what a stored or
+    remembered result of them is keyed by."""
+    digest = hashlib.sha256(np.ascontiguousarray(obs.W).tobytes())
+    digest.update(str(obs.W.shape).encode())
+    digest.update(obs.meta.to_csv(index=False).encode())
+    return digest.hexdigest()[:16]
+
+
+#: The singular values of each fold's PCA, per (data hash, protocol, scaled): they do not
+#: depend on the seed, so each new seed costs only its parallel-analysis curves.
+_SPECTRA: OrderedDict = OrderedDict()
+_SPECTRA_MAX = 16
+_SPECTRA_LOCK = threading.Lock()
+
+
+def _fold_spectra(plan: _Plan, scale: bool) -> list:
+    """Each fold's decomposition, its singular values only (a few hundred bytes a fold)."""
+    from ..model._pca import MotionPCA
+
+    key = (data_hash(plan.obs), plan.protocol, scale)
+    with _SPECTRA_LOCK:
+        if key in _SPECTRA:
+            _SPECTRA.move_to_end(key)
+            return _SPECTRA[key]
+    spectra = []
+    with _blas_threads(plan.obs.W.size):
+        for train_idx, _ in plan.folds:
+            full = MotionPCA(scale=scale)._decompose(plan.obs.W[train_idx],
+                                                     gram=fold_gram(plan.gram, train_idx))
+            spectra.append(dataclasses.replace(full, Xc=np.empty(0), U=None, Vt=None,
+                                               mean=np.empty(0), sd=np.empty(0)))
+    with _SPECTRA_LOCK:
+        _SPECTRA[key] = spectra
+        while len(_SPECTRA) > _SPECTRA_MAX:
+            _SPECTRA.popitem(last=False)
+    return spectra
+
+
 def fold_components(obs: Observations, protocol: str = "loso", *, preset: str | None = None,
                     generator_params: dict | None = None) -> tuple[int, ...]:
     """The principal components the generator retains in each fold of
     ``validate(obs, protocol, preset=preset, generator_params=generator_params)``.
 
-    Step 4 only (each fold's PCA and parallel analysis, the references shared by training
-    size as :func:`validate` shares them).
-    The seed and the iteration count of the parallel analysis change a validation
-    only through these counts (nothing else in a fit is random), so two seeds with the
-    same counts have the same validation: a cache may key it by the counts instead
-    (the app does; tests/test_validation_cache.py checks the claim).
+    Step 4's count only, by the generator's own rule (``_retained``): each fold's PCA
+    spectrum (remembered per cohort and protocol: it does not depend on the seed) against
+    the parallel-analysis curves of the fold's size (remembered per seed), so a new seed
+    costs about its curves (0.2 s each on the simulated lab).  The seed and the iteration
+    count of the parallel analysis change a validation only through these counts (nothing
+    else in a fit is random), so two seeds with the same counts have the same validation:
+    a cache may key it by the counts instead (the app does;
+    tests/test_validation_cache.py checks the claim).
 
     Returns
     -------
     tuple of int
         One count per fold, in :func:`biomotion.folds` order.
     """
-    from ..model._generator import BioMotionGenerator, _step4
+    from ..model._generator import BioMotionGenerator, _retained
 
     plan = _plan(obs, protocol, None, preset, generator_params, (), None, {}, MOVING_SD_DEG)
-    params = plan.generators["generator"].params
-    counts = []
-    with _blas_threads(obs.W.size), warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # "retained no component": a count of 0
-        for train_idx, _ in plan.folds:
-            gen = BioMotionGenerator(**params)
-            _, k = _step4(gen, plan.obs.subset(train_idx), fold_gram(plan.gram, train_idx),
-                          plan.pa_references.get(len(train_idx)), [])
-            if gen.parallel_ is not None:
-                plan.pa_references.setdefault(len(train_idx), gen.parallel_)
+    gen = BioMotionGenerator(**plan.generators["generator"].params)
+    params = gen.get_params()
+    counts, references = [], {}
+    spectra = _fold_spectra(plan, gen.pa_method == "correlation")
+    with _blas_threads(obs.W.size):
+        for (train_idx, _), spectrum in zip(plan.folds, spectra):
+            n = len(train_idx)
+            k, pa = _retained(gen.n_components, spectrum, plan.obs.W[train_idx], params,
+                              references.get(n))
+            if pa is not None:
+                references.setdefault(n, pa)
             counts.append(int(k))
     return tuple(counts)
 

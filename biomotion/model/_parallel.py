@@ -425,7 +425,7 @@ def parallel_analysis(data, n_iter: int = 1000, quantile: float = 0.95, random_s
 
 
 _CURVES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-_CURVES_MAX = 32
+_CURVES_MAX = 256  # a class of own seeds: 2 curves of ~100 floats each
 _CURVES_LOCK = threading.Lock()  # validation folds run in threads
 
 
