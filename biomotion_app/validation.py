@@ -45,6 +45,36 @@ SLOW_UNDER = {"loo": {"mixed": "its own leave-one-runner-out choice of penalty, 
                                "against 6 s leaving one runner out"}}
 
 
+#: Server CPU seconds one validation fold of a preset costs on the simulated lab (105
+#: observations; one fit of the preset on 104 of them, one BLAS thread, measured with
+#: ``BioMotionGenerator.from_preset(preset).fit``: matched 2.2 s, paper 0.4 s); an estimate
+#: scales it by the cohort's observations.
+FOLD_CPU_S = {"matched": 2.2}
+_FOLD_CPU_N = 105
+
+
+def estimate_s(preset: str, protocol: str, obs) -> float:
+    """Estimated server CPU (s) of one preset's validation under ``protocol`` (0 when no
+    per-fold cost of the preset is known: the fast presets)."""
+    n_folds = obs.n_observations if protocol == "loo" else obs.meta["subject"].nunique()
+    return n_folds * FOLD_CPU_S.get(preset, 0.0) * obs.n_observations / _FOLD_CPU_N
+
+
+def refusal(preset: str, protocol: str, obs, cohort: str) -> str:
+    """Why a click on this validation is refused (over ``bm.LIMITS["request_cpu_s"]``), with
+    the command that runs it offline; "" when it is within the budget."""
+    budget = bm.LIMITS["request_cpu_s"][1]
+    estimate = estimate_s(preset, protocol, obs)
+    if estimate <= budget:
+        return ""
+    where = cohort if not cohort.startswith("csv:") else "your-cohort.csv"
+    return (f"*{sh.preset_label(preset)}* under this protocol is not run here: about "
+            f"{estimate / 60:.0f} min of server CPU ({estimate:.0f} s estimated), over the "
+            f"{budget:g} s one click may use on this shared server. Run it on your own "
+            f"machine: `biomotion validate {where} --protocol {protocol} --preset {preset} "
+            "--compare`")
+
+
 def generator_label(preset: str) -> str:
     return f"generator, {preset} preset"
 
@@ -356,9 +386,15 @@ def requested_results(src: str, protocol: str, pa: int, seed: int) -> dict:
 
 
 def request_buttons(src: str, protocol: str, pa: int, seed: int, shown) -> None:
-    """A button, and why it is one, for each on-request preset not shown yet."""
+    """A button, and why it is one, for each on-request preset not shown yet; a preset
+    whose estimate is over the click budget gets the reason and the offline command."""
+    obs = sh.observations(src, sh.N_SAMPLES)[0]
     for preset in on_request_presets(protocol):
         if preset in shown:
+            continue
+        refused = refusal(preset, protocol, obs, src)
+        if refused:
+            st.caption(refused)
             continue
         key = sh.validation_key(src, sh.N_SAMPLES, protocol, preset, pa, seed)
         c1, c2 = st.columns([1, 2])

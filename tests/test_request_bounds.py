@@ -180,3 +180,17 @@ def test_the_app_stops_steps_1_to_3_past_its_cpu_budget():
     with pytest.raises(bm.DataError, match=r"steps 1-3 stopped after 2 of 10 trials: this "
                                            r"upload needs more than the 0.05 s of server CPU"):
         check(2, 10)
+
+
+def test_the_matched_loo_click_is_refused_with_an_estimate_and_the_offline_command(simulated):
+    from biomotion_app import validation as page
+
+    obs = bm.load_observations("simulated-lab")[0]
+    start = time.perf_counter()
+    why = page.refusal("matched", "loo", obs, "simulated-lab")
+    assert time.perf_counter() - start < 1.0
+    assert "about 4 min of server CPU (231 s estimated), over the 60 s one click" in why
+    assert "`biomotion validate simulated-lab --protocol loo --preset matched --compare`" in why
+    assert page.refusal("matched", "loso", obs, "simulated-lab") == ""  # 40 s: on request
+    assert page.refusal("paper", "loo", obs, "simulated-lab") == ""
+    assert "your-cohort.csv" in page.refusal("matched", "loo", obs, "csv:/srv/x/cohort.csv")

@@ -29,8 +29,10 @@ MAX_COHORT_ROWS = 10_000
 #: end-of-central-directory record before the directory is parsed.
 MAX_ZIP_MEMBERS = 5000
 MAX_ZIP_DIRECTORY_BYTES = 4 * 2**20
-#: Server CPU seconds steps 1-3 of one uploaded cohort may take in the app.
-MAX_UPLOAD_CPU_S = 60.0
+#: Server CPU seconds steps 1-3 of one uploaded cohort may take in the app, and the
+#: estimated server CPU one click may ask for (an on-request validation beyond it is refused
+#: with its estimate and the command that runs it offline).
+MAX_UPLOAD_CPU_S = MAX_REQUEST_CPU_S = 60.0
 #: Samples per normalised stride (N).
 MIN_SAMPLES, MAX_SAMPLES = 4, 1000
 #: Horn's parallel-analysis iterations.
@@ -75,6 +77,8 @@ LIMITS: dict[str, tuple[float, float, str, str]] = {
                             "uploaded zip (app), from its end-of-central-directory record"),
     "upload_cpu_s": (0, MAX_UPLOAD_CPU_S, "s", "server CPU time of steps 1-3 of one uploaded "
                      "cohort (app)"),
+    "request_cpu_s": (0, MAX_REQUEST_CPU_S, "s", "estimated server CPU time of one click in "
+                      "the app (an on-request validation)"),
     "samples": (MIN_SAMPLES, MAX_SAMPLES, "samples", "samples per normalised stride "
                 "(cycles --samples; an observations table's variable@sample columns)"),
     "pa_iterations": (1, MAX_PA_ITERATIONS, "iterations",
