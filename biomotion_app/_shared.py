@@ -364,9 +364,11 @@ def fold_components(src: str, n_samples: int, protocol: str, preset: str, pa_ite
                     seed: int) -> tuple[int, ...]:
     """``bm.fold_components``: the PCs each validation fold retains with these settings;
     computed once per step-4 setting, so the two PLS presets of one seed share it."""
-    params = {**bm.preset_params(preset), **validation_params(preset, pa_iterations, seed)}
+    params = bm.BioMotionGenerator(**{**bm.preset_params(preset),  # the defaults filled in
+                                      **validation_params(preset, pa_iterations, seed)}
+                                   ).get_params()
     return _fold_components(src, n_samples, protocol,
-                            tuple((k, params[k]) for k in _STEP4_PARAMS if k in params))
+                            tuple((k, params[k]) for k in _STEP4_PARAMS))
 
 
 @st.cache_data(show_spinner="Counting the PCs each fold retains...", max_entries=256)
