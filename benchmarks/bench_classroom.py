@@ -17,10 +17,16 @@ Scenarios, all N sessions at once:
    ``--moves`` times (a fragment rerun each), with a think time drawn
    uniformly from ``--think`` seconds between moves;
 3. **validation, same settings**: every session opens the Validation page
-   with the default settings at once, on a cold validation cache (one
-   computes, the others wait for its result);
+   with the default settings at once (on a cold server one computes, the
+   others wait for its result; with the validations stored on disk by
+   ``biomotion cache --warm`` every session reads them);
 4. **validation, each its own settings**: every session first sets its own
-   random seed in the sidebar, so each needs its own validation (worst case).
+   random seed in the sidebar (a validation is keyed by the PCs each fold
+   retains, so a seed that retains the same PCs reads the stored run; the
+   parallel analysis that tells runs per seed).
+
+A cold run: remove ``validations/`` from the current cache entry
+(``biomotion cache`` names it) before starting.
 
 Targets (issue 13): slider move p95 <= 250 ms; a validation run <= 5 s for
 each of the N users.
