@@ -109,9 +109,10 @@ def _keep_uploads() -> None:
     users = st.session_state.get(USER_COHORTS, {})
     if not users:
         return
-    upload_space().touch()
+    space = upload_space()
+    space.touch()
     gone = [label for label, src in users.items()
-            if src.startswith("csv:") and not Path(src[4:]).is_file()]
+            if src.startswith("csv:") and space.owns(src[4:]) and not Path(src[4:]).is_file()]
     if gone:
         st.session_state[USER_COHORTS] = {k: v for k, v in users.items() if k not in gone}
         st.session_state[EXPIRED] = [*st.session_state.get(EXPIRED, []), *gone]
@@ -390,7 +391,7 @@ def validation_key(src: str, n_samples: int, protocol: str, preset: str, pa_iter
         return base
     params = {**bm.preset_params(preset), **validation_params(preset, pa_iterations, seed)}
     if params.get("pa_null", "identity") != "identity":
-        return (*base, int(pa_iterations), int(seed))
+        return (*base, int(params["pa_iterations"]), int(seed))  # matched: its own 200
     return (*base, "pcs", fold_components(src, n_samples, protocol, preset, pa_iterations,
                                           seed))
 

@@ -424,7 +424,7 @@ def test_a_mixed_model_is_fitted_and_validated_once_for_every_seed():
     assert sh.settings_free("mixed") and not sh.settings_free("paper")
     # the paper preset's: by the PCs each fold retains (seeds that retain the same share it)
     assert sh.validation_key("simulated-lab", 50, "loso", "paper", 50, 7)[4] == "pcs"
-    assert sh.validation_key("simulated-lab", 50, "loso", "matched", 50, 7)[-2:] == (50, 7)
+    assert sh.validation_key("simulated-lab", 50, "loso", "matched", 50, 7)[-2:] == (200, 7)
     assert sh.settings_used("pls-runner", 200, 3) == (200, 3)
 
 
