@@ -194,3 +194,19 @@ def test_the_matched_loo_click_is_refused_with_an_estimate_and_the_offline_comma
     assert page.refusal("matched", "loso", obs, "simulated-lab") == ""  # 40 s: on request
     assert page.refusal("paper", "loo", obs, "simulated-lab") == ""
     assert "your-cohort.csv" in page.refusal("matched", "loo", obs, "csv:/srv/x/cohort.csv")
+
+
+@settings(max_examples=60, deadline=None)
+@given(rows=st.integers(0, 40), bound=st.integers(1, 30), blank=st.booleans())
+def test_a_table_is_refused_exactly_beyond_its_row_bound(tmp_path_factory, rows, bound, blank):
+    from biomotion.core._csv import read_table
+
+    path = tmp_path_factory.mktemp("rows") / "t.csv"
+    gap = "\n\n" if blank else "\n"  # blank lines are not rows
+    path.write_text("a,b" + "".join(f"{gap}{k},x" for k in range(rows)) + "\n")
+    if rows > bound:
+        with pytest.raises(bm.DataError, match=rf"more than {bound} rows"):
+            read_table(path, max_rows=bound)
+    else:
+        table, lines = read_table(path, max_rows=bound)
+        assert len(table) == rows == len(lines)
