@@ -126,3 +126,17 @@ def test_cache_warm_precomputes_what_the_app_reads(monkeypatch, tmp_path, capsys
     assert main(["cache"]) == 0
     assert "(current)" in capsys.readouterr().out  # the entry with validations is biomotion's
     assert main(["cache", "--warm", "--cohort", "nowhere"]) == 2
+
+
+def test_the_page_says_when_it_shows_a_stored_result():
+    from _app import app
+
+    from biomotion_app import validation as page
+
+    app("validation")  # computes the runs, or reads them from the store
+    at = app("validation")  # another student, the same settings
+    assert not at.exception and not at.error
+    shown = " ".join(c.value for c in at.caption)
+    assert "Stored result (mixed, pls-runner, paper): computed once on this server" in shown
+    assert "seeds that retain the same PCs share it" in shown
+    assert page.stored_text({"mixed": False}, False) == ""
