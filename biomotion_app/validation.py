@@ -36,9 +36,9 @@ FLAT = (("sem_per_curve_deg_flat", "SEM, flat curves (deg)"),
 #: Why a preset is validated only on request, by protocol (presets not listed get a
 #: general note).
 SLOW = {"matched": "its parallel-analysis null is simulated from the data, so every fold "
-                   "simulates it again (200 iterations, about a second per fold): roughly half "
-                   "a minute leaving one runner out, several minutes leaving one observation "
-                   "out on the simulated lab"}
+                   "simulates it again (200 iterations, about 2 s of server CPU per fold): "
+                   "roughly 40 s leaving one runner out on the simulated lab (leaving one "
+                   "observation out, about 4 min, is not run here)"}
 SLOW_UNDER = {"loo": {"mixed": "its own leave-one-runner-out choice of penalty, degree and "
                                "symmetry is made again in every one of the folds (one per "
                                "observation): about half a minute on the simulated lab, "
