@@ -19,16 +19,18 @@ from __future__ import annotations
 import functools
 import shutil
 import sys
+import time
 import traceback
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import streamlit as st
 
 import biomotion as bm
-from biomotion_app import _progress_cache
+from biomotion_app import _progress_cache, _upload_space
 from biomotion_app._markdown import literal
 from biomotion_app._progress_cache import Progress
 
@@ -38,6 +40,8 @@ N_SAMPLES = 50
 #: the random spectra are cheap, so the default follows them).
 DEFAULT_PA_ITERATIONS = 1000
 USER_COHORTS = "user_cohorts"  # session key: {label: source}
+UPLOAD_SESSION = "upload_session"  # session key: the id of this session's upload folder
+EXPIRED = "uploads_expired"  # session key: labels of uploads removed for idleness
 COHORT_KEY = "cohort"
 PA_KEY = "model_pa_iterations"
 SEED_KEY = "model_seed"
@@ -91,8 +95,38 @@ def add_user_cohort(label: str, csv_path: str) -> None:
     st.session_state[COHORT_KEY] = label
 
 
+def upload_space() -> _upload_space.UploadSpace:
+    """This session's share of the server's upload folder (its id made on first use)."""
+    if UPLOAD_SESSION not in st.session_state:
+        st.session_state[UPLOAD_SESSION] = _upload_space.new_session_id()
+    return _upload_space.UploadSpace(_upload_space.upload_root(),
+                                     st.session_state[UPLOAD_SESSION])
+
+
+def _keep_uploads() -> None:
+    """Mark this session's uploads as used, and forget those the server removed for
+    idleness (:data:`_upload_space.IDLE_S`), saying so on the page."""
+    users = st.session_state.get(USER_COHORTS, {})
+    if not users:
+        return
+    space = upload_space()
+    space.touch()
+    gone = [label for label, src in users.items()
+            if src.startswith("csv:") and space.owns(src[4:]) and not Path(src[4:]).is_file()]
+    if gone:
+        st.session_state[USER_COHORTS] = {k: v for k, v in users.items() if k not in gone}
+        st.session_state[EXPIRED] = [*st.session_state.get(EXPIRED, []), *gone]
+    if st.session_state.get(EXPIRED):
+        hours = _upload_space.IDLE_S / 3600
+        st.warning(literal(
+            f"Your upload(s) {', '.join(repr(g) for g in st.session_state[EXPIRED])} were "
+            f"removed from the server after {hours:g} h without use (uploads are kept while "
+            "their session is in use). Upload the cohort again on 'Your own data'."))
+
+
 def sidebar() -> None:
     """Cohort picker and model settings (their values live in session state)."""
+    _keep_uploads()
     options = cohort_options()
     if st.session_state.get(COHORT_KEY) not in options:
         st.session_state[COHORT_KEY] = next(iter(options))
@@ -175,11 +209,28 @@ def trials_on_disk(src: str) -> bool:
     return bool(table.loc[src, "on_disk"])
 
 
+def cpu_budget(seconds: float) -> Progress:
+    """A progress callback that stops a computation (a DataError saying so) once this
+    thread has used more than ``seconds`` of CPU since the callback was made."""
+    start = time.thread_time()
+
+    def check(done: int, total: int) -> None:
+        if time.thread_time() - start > seconds:
+            raise bm.DataError(
+                f"steps 1-3 stopped after {done} of {total} trials: this upload needs more "
+                f"than the {seconds:g} s of server CPU one upload may use (docs/security.md); "
+                "upload fewer or shorter trials, or run 'biomotion cycles' on your own machine")
+
+    return check
+
+
 @st.cache_data(show_spinner="Extracting normalised strides (steps 1-3)...", max_entries=8)
 def observations(src: str, n_samples: int = N_SAMPLES):
-    """(Observations, CleaningReport) of a cohort."""
+    """(Observations, CleaningReport) of a cohort; an upload's steps 1-3 stop after
+    ``bm.LIMITS["upload_cpu_s"]`` of CPU (:func:`cpu_budget`)."""
     if src.startswith("csv:"):
-        return bm.extract_observations(cohort(src), n_samples=n_samples)
+        return bm.extract_observations(cohort(src), n_samples=n_samples,
+                                       progress=cpu_budget(bm.LIMITS["upload_cpu_s"][1]))
     return bm.load_observations(src, n_samples=n_samples)
 
 
@@ -305,11 +356,44 @@ def validation_params(preset: str, pa_iterations: int, seed: int) -> dict:
     return {"random_state": seed}
 
 
+#: Generator parameters that decide step 4's count (the PCs retained), whatever step 5 does.
+_STEP4_PARAMS = ("n_components", "pa_method", "pa_quantile", "pa_null", "pa_iterations",
+                 "random_state")
+
+
+def fold_components(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
+                    seed: int) -> tuple[int, ...]:
+    """``bm.fold_components``: the PCs each validation fold retains with these settings;
+    computed once per step-4 setting, so the two PLS presets of one seed share it."""
+    params = bm.BioMotionGenerator(**{**bm.preset_params(preset),  # the defaults filled in
+                                      **validation_params(preset, pa_iterations, seed)}
+                                   ).get_params()
+    return _fold_components(src, n_samples, protocol,
+                            tuple((k, params[k]) for k in _STEP4_PARAMS))
+
+
+@st.cache_data(show_spinner="Counting the PCs each fold retains...", max_entries=256)
+def _fold_components(src: str, n_samples: int, protocol: str, step4: tuple) -> tuple[int, ...]:
+    return bm.fold_components(observations(src, n_samples)[0], protocol,
+                              generator_params=dict(step4))
+
+
 def validation_key(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
                    seed: int) -> tuple:
-    """The progress-cache key of a validation run (the settings that change it:
-    :func:`settings_used`)."""
-    return (src, n_samples, protocol, preset, *settings_used(preset, pa_iterations, seed))
+    """The key of a validation run: what determines its result, not the seed that
+    produced it (``bm.validation_identity``).  A preset that predicts from every PC:
+    the cohort, protocol and preset; one whose step 5 works per PC: those and the PCs
+    each fold retains (:func:`fold_components`), so that students whose seeds retain the
+    same PCs share one run; a data-driven parallel-analysis null (``matched``): the
+    iterations and seed too."""
+    base = (src, n_samples, protocol, preset)
+    if settings_free(preset):
+        return base
+    params = {**bm.preset_params(preset), **validation_params(preset, pa_iterations, seed)}
+    if params.get("pa_null", "identity") != "identity":
+        return (*base, int(params["pa_iterations"]), int(seed))  # matched: its own 200
+    return (*base, "pcs", fold_components(src, n_samples, protocol, preset, pa_iterations,
+                                          seed))
 
 
 def _validation_store():
@@ -317,24 +401,41 @@ def _validation_store():
     return _progress_cache.store("validation", 16)
 
 
-def validation_done(*key) -> bool:
-    """Whether the run of :func:`validation_key` ``key`` is stored on this server."""
-    return validation_key(*key) in _validation_store()
+def validation_done(*args) -> bool:
+    """Whether the run of these :func:`validation_key` arguments is held by this server."""
+    return validation_key(*args) in _validation_store()
 
 
-def validation(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
-               seed: int, progress: Progress | None = None):
-    """ValidationResults of a protocol for one generator preset, computed once per server
-    and key (see :func:`validation_params`).
+def validation_run(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
+                   seed: int, progress: Progress | None = None):
+    """(ValidationResults, stored) of a protocol for one generator preset: computed once
+    per server and :func:`validation_key`; ``stored`` when it was not computed for this
+    call (held by the server, or read from the data cache, where the bundled cohorts'
+    runs are kept: ``bm.stored_validate``, ``biomotion cache --warm``).
 
     ``progress(done, total)`` as in :func:`parallel`; the result is shared.
     """
     key = validation_key(src, n_samples, protocol, preset, pa_iterations, seed)
-    return _validation_store().get_or_compute(
-        key, lambda p: bm.validate(observations(src, n_samples)[0], protocol, preset=preset,
-                                   generator_params=validation_params(*key[3:]), progress=p,
-                                   sample_seed=SAMPLE_SEED),
-        progress)
+    held = key in _validation_store()
+
+    def compute(p):
+        obs = observations(src, n_samples)[0]
+        params = validation_params(preset, pa_iterations, seed)
+        if src.startswith("csv:"):  # an upload: kept in this server's memory only
+            return bm.validate(obs, protocol, preset=preset, generator_params=params,
+                               progress=p, sample_seed=SAMPLE_SEED), False
+        return bm.stored_validate(obs, protocol, preset=preset, generator_params=params,
+                                  sample_seed=SAMPLE_SEED, progress=p,
+                                  components=key[5] if key[4:5] == ("pcs",) else None)
+
+    res, from_disk = _validation_store().get_or_compute(key, compute, progress)
+    return res, held or from_disk
+
+
+def validation(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
+               seed: int, progress: Progress | None = None):
+    """The ValidationResults of :func:`validation_run` (shared: never mutate it)."""
+    return validation_run(src, n_samples, protocol, preset, pa_iterations, seed, progress)[0]
 
 
 #: Seed of the sampled individuals a validation run draws for each held-out observation
@@ -354,16 +455,23 @@ def band_coverage(src: str, n_samples: int, preset: str, pa_iterations: int,
     ...) indexed by (kind, group), from the leave-one-runner-out validation of these
     settings; None when that validation has not run on this server (nothing is computed
     here), empty when the model has no band."""
-    key = validation_key(src, n_samples, "loso", preset, pa_iterations, seed)
-    if not validation_done(*key):
+    args = (src, n_samples, "loso", preset, pa_iterations, seed)
+    if not validation_done(*args):
         return None
-    cov = validation(*key).band_coverage
+    cov = validation(*args).band_coverage
     return cov[cov["model"] == "generator"].set_index(["kind", "group"])
 
 
-@st.cache_data(show_spinner=False, max_entries=16)
 def validation_report(src: str, n_samples: int, protocol: str, preset: str,
                       pa_iterations: int, seed: int) -> dict:
+    """:func:`_validation_report` of the run of these settings, computed once per
+    :func:`validation_key` (seeds that retain the same PCs share it)."""
+    args = (src, n_samples, protocol, preset, pa_iterations, seed)
+    return _validation_report(validation_key(*args), args)
+
+
+@st.cache_data(show_spinner=False, max_entries=16)
+def _validation_report(key: tuple, _args: tuple) -> dict:
     """What the Validation page reads from a run, computed once per run: ``summary``
     (text), ``stats`` (tidy table), ``tables`` (metric -> ``res.table(metric)``: every
     model's mean and its ratio to each baseline, for :data:`VALIDATION_METRICS`),
@@ -373,8 +481,9 @@ def validation_report(src: str, n_samples: int, protocol: str, preset: str,
     each baseline by RMSE, with its interval over runners), ``duration`` (stride-duration
     accuracy) and ``worst``
     (held-out observations by the mean RMSE of their moving angle curves, deg, worst
-    first).  Call after :func:`validation`."""
-    res = validation(src, n_samples, protocol, preset, pa_iterations, seed)
+    first).  Call after :func:`validation`; ``_args`` (not hashed: ``key`` is) are the
+    settings that name the run."""
+    res = validation(*_args)
     moving = res.per_curve[(res.per_curve["kind"] == "angle") & res.per_curve["moving"]]
     groups = (moving[moving["group"] != ""].groupby(["model", "group"], sort=False)
               [["sem", "rmse", "icc"]].mean().reset_index())

@@ -36,13 +36,43 @@ FLAT = (("sem_per_curve_deg_flat", "SEM, flat curves (deg)"),
 #: Why a preset is validated only on request, by protocol (presets not listed get a
 #: general note).
 SLOW = {"matched": "its parallel-analysis null is simulated from the data, so every fold "
-                   "simulates it again (200 iterations, about a second per fold): roughly half "
-                   "a minute leaving one runner out, several minutes leaving one observation "
-                   "out on the simulated lab"}
+                   "simulates it again (200 iterations, about 2 s of server CPU per fold): "
+                   "roughly 40 s leaving one runner out on the simulated lab (leaving one "
+                   "observation out, about 4 min, is not run here)"}
 SLOW_UNDER = {"loo": {"mixed": "its own leave-one-runner-out choice of penalty, degree and "
                                "symmetry is made again in every one of the folds (one per "
                                "observation): about half a minute on the simulated lab, "
                                "against 6 s leaving one runner out"}}
+
+
+#: Server CPU seconds one validation fold of a preset costs on the simulated lab (105
+#: observations; one fit of the preset on 104 of them, one BLAS thread, measured with
+#: ``BioMotionGenerator.from_preset(preset).fit``: matched 2.2 s, paper 0.4 s); an estimate
+#: scales it by the cohort's observations.
+FOLD_CPU_S = {"matched": 2.2}
+_FOLD_CPU_N = 105
+
+
+def estimate_s(preset: str, protocol: str, obs) -> float:
+    """Estimated server CPU (s) of one preset's validation under ``protocol`` (0 when no
+    per-fold cost of the preset is known: the fast presets)."""
+    n_folds = obs.n_observations if protocol == "loo" else obs.meta["subject"].nunique()
+    return n_folds * FOLD_CPU_S.get(preset, 0.0) * obs.n_observations / _FOLD_CPU_N
+
+
+def refusal(preset: str, protocol: str, obs, cohort: str) -> str:
+    """Why a click on this validation is refused (over ``bm.LIMITS["request_cpu_s"]``), with
+    the command that runs it offline; "" when it is within the budget."""
+    budget = bm.LIMITS["request_cpu_s"][1]
+    estimate = estimate_s(preset, protocol, obs)
+    if estimate <= budget:
+        return ""
+    where = cohort if not cohort.startswith("csv:") else "your-cohort.csv"
+    return (f"*{sh.preset_label(preset)}* under this protocol is not run here: about "
+            f"{estimate / 60:.0f} min of server CPU ({estimate:.0f} s estimated), over the "
+            f"{budget:g} s one click may use on this shared server. Run it on your own "
+            f"machine: `biomotion validate {where} --protocol {protocol} --preset {preset} "
+            "--compare`")
 
 
 def generator_label(preset: str) -> str:
@@ -241,12 +271,30 @@ def icc_comparison(stats: pd.DataFrame) -> str:
             f"for the model, {rmse['mean_cycle']:.2f} deg for the mean cycle).")
 
 
+STORED = "val_stored"  # session key: presets whose shown run was stored, not computed now
+
+
 def run(src: str, protocol: str, preset: str, pa: int, seed: int):
-    """One preset's validation, with a progress bar while it runs."""
+    """One preset's validation, with a progress bar while it runs; notes in the session
+    whether it was a stored run (:func:`biomotion_app._shared.validation_run`)."""
     progress, done = progress_bar(f"Refitting the folds ({preset} preset)")
-    res = sh.validation(src, sh.N_SAMPLES, protocol, preset, pa, seed, progress)
+    res, stored = sh.validation_run(src, sh.N_SAMPLES, protocol, preset, pa, seed, progress)
     done()
+    shown = st.session_state.setdefault(STORED, {})
+    shown[preset] = stored
     return res
+
+
+def stored_text(stored: dict[str, bool], preset_pcs: bool) -> str:
+    """The caption saying which of the shown runs are stored results."""
+    if not any(stored.values()):
+        return ""
+    names = ", ".join(p for p, s in stored.items() if s)
+    why = (" A run is kept by what determines it (cohort, method, protocol and, for the "
+           "PLS methods, the PCs each fold retains), so seeds that retain the same PCs share "
+           "it." if preset_pcs else "")
+    return (f"Stored result ({names}): computed once on this server or ahead of time "
+            f"(`biomotion cache --warm`), not recomputed for you.{why}")
 
 
 def comparison_section(reports: dict[str, dict], res, buttons=lambda: None) -> None:
@@ -331,15 +379,22 @@ def requested_results(src: str, protocol: str, pa: int, seed: int) -> dict:
     out = {}
     for preset in on_request_presets(protocol):
         key = sh.validation_key(src, sh.N_SAMPLES, protocol, preset, pa, seed)
-        if key in st.session_state.get(REQUESTED, set()) or sh.validation_done(*key):
+        if key in st.session_state.get(REQUESTED, set()) or sh.validation_done(
+                src, sh.N_SAMPLES, protocol, preset, pa, seed):
             out[preset] = run(src, protocol, preset, pa, seed)
     return out
 
 
 def request_buttons(src: str, protocol: str, pa: int, seed: int, shown) -> None:
-    """A button, and why it is one, for each on-request preset not shown yet."""
+    """A button, and why it is one, for each on-request preset not shown yet; a preset
+    whose estimate is over the click budget gets the reason and the offline command."""
+    obs = sh.observations(src, sh.N_SAMPLES)[0]
     for preset in on_request_presets(protocol):
         if preset in shown:
+            continue
+        refused = refusal(preset, protocol, obs, src)
+        if refused:
+            st.caption(refused)
             continue
         key = sh.validation_key(src, sh.N_SAMPLES, protocol, preset, pa, seed)
         c1, c2 = st.columns([1, 2])
@@ -440,8 +495,12 @@ def render() -> None:
     src = sh.source()
     _, pa, seed = sh.model_settings()
     obs = sh.observations(src, sh.N_SAMPLES)[0]
+    st.session_state[STORED] = {}
     results = {p: run(src, protocol, p, pa, seed) for p in instant_presets(protocol)}
     results.update(requested_results(src, protocol, pa, seed))
+    note = stored_text(st.session_state[STORED], any(not sh.settings_free(p) for p in results))
+    if note:
+        st.caption(note)
     reports = {p: sh.validation_report(src, sh.N_SAMPLES, protocol, p, pa, seed)
                for p in results}
     first = next(iter(results.values()))

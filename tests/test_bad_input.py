@@ -226,7 +226,7 @@ BVH_CASES = [
     bvh("frames-negative", _set(_frames, "Frames: -5"), "-5", "Frames"),
     bvh("frames-zero", _set(_frames, "Frames: 0"), "Frames: 0"),
     bvh("frames-float", _set(_frames, "Frames: 1e9"), "1e9"),
-    bvh("frames-too-many", _set(_frames, "Frames: 999999999"), "999999999", "truncated"),
+    bvh("frames-too-many", _set(_frames, "Frames: 999999999"), "999999999", "at most 100000 frames"),
     bvh("frames-too-few", _set(_frames, "Frames: 10"), "Frames: 10"),
     bvh("frame-time-missing", lambda ls: ls[:_frame_time(ls)] + ls[_frame_time(ls) + 1:],
         "Frame Time"),
@@ -1335,21 +1335,6 @@ def test_broken_trial_in_an_upload_is_named_without_a_server_path(base, tmp_path
     assert list(failed["file"]) == ["trials/b.bvh"]
     reason = failed["reason"].iloc[0]
     assert reason.startswith("trials/b.bvh: ") and str(root) not in reason
-
-
-def test_old_uploads_are_removed(base, tmp_path):
-    from biomotion_app import _upload
-
-    root = tmp_path / "uploads"
-    first = _uploaded(base, root, GOOD_CSV.decode()).parent
-    other = root / "not-ours"
-    other.mkdir()
-    old = os.stat(first).st_mtime - _upload.UPLOAD_MAX_AGE_S - 10
-    os.utime(first, (old, old))
-    second = _uploaded(base, root, GOOD_CSV.decode() + "\n").parent
-    assert not first.exists() and second.exists() and other.exists()
-    removed = _upload.remove_old_uploads(root, keep=0)
-    assert removed == [second] and other.exists()
 
 
 # --------------------------------------------------------------------------- correct accepts
