@@ -264,7 +264,8 @@ def journey_pass(student: Student, tmp_path: Path, n: int) -> None:
             if student.method == "mixed":  # the 90 % band of every variable, both edges
                 assert len(band) == 2 * 72 and "RightLowerLeg.z_pointwise_upper" in band
                 assert (cycle["RightLowerLeg.z_pointwise_lower"] < cycle["RightLowerLeg.z"]).all()
-                assert "90 % prediction band from leave-one-runner-out" in state["text"]
+                assert "pointwise 90 % prediction band" in state["text"]
+                assert "from leave-one-runner-out residuals" in state["text"]
             else:
                 assert not band and "gives no prediction band" in state["text"]
         elif title == "Real or synthetic?":
