@@ -430,7 +430,7 @@ class _Lock:
     make a periodic stride's neighbours copies of it)."""
 
     def __init__(self, values, t, contact, skeleton, transforms, g, blend_s,
-                 band_deg=KNEE_BAND_DEG, room_m=PELVIS_ROOM_M):
+                 band_deg=KNEE_BAND_DEG, room_m=PELVIS_ROOM_M, limits=None):
         if transforms is None:
             rel = values.copy()
             rel[:, :3] = 0.0
@@ -443,6 +443,11 @@ class _Lock:
         #: the model's root path, with the pelvis heights the stance legs need
         self.base = values[:, :3].copy()
         self.planned = np.array(contact, dtype=bool)
+        #: the joint ranges the legs' angles stay in (a motion writer clips to them, so a
+        #: foot held only beyond them would leave the floor where the clip moves it)
+        self.low, self.high = np.full(len(VARIABLES), -np.inf), np.full(len(VARIABLES), np.inf)
+        for name, (lo, hi) in (limits or {}).items():
+            self.low[VARIABLES.index(name)], self.high[VARIABLES.index(name)] = lo, hi
         self.set_contact(contact)
         self.out = values.copy()
         #: the segments' transforms with the legs as corrected (the centre of mass's)
@@ -451,10 +456,14 @@ class _Lock:
     def set_contact(self, contact: np.ndarray) -> None:
         """Hold the feet in these stances (n, 2)."""
         self.contact = np.array(contact, dtype=bool)
-        self.landing = np.zeros(len(self.contact), bool)  # the first half of each stance
+        # the first half of each planned stance (not of the stance as held: a stance ended
+        # early would lose the room that lets its foot be held to the planned mid-stance,
+        # the earliest a stance may end, and its foot would leave the floor unreleased)
+        self.landing = np.zeros(len(self.contact), bool)
         for f, foot in enumerate(self.feet):
             foot.hold(self.contact[:, f], foot.ankle[:, 1] + self.values[:, 1], self.t)
-            for p, q in foot.runs:
+            foot.beyond = np.zeros(len(self.t), bool)
+            for p, q in _runs(self.planned[:, f]):
                 self.landing[p:(p + q) // 2] = True
 
     def _plan(self, k):
@@ -479,8 +488,8 @@ class _Lock:
         return root, targets
 
     def _released(self) -> np.ndarray:
-        """The contact with each stance ended where, in the second half of the planned
-        stance, its foot leaves."""
+        """The contact with each stance ended where, after its touchdown, its foot leaves
+        or is held only with a leg angle beyond its range (:meth:`_solve_legs`)."""
         out = self.contact.copy()
         n = len(out)
         standing = self.planned.all(axis=1)
@@ -488,32 +497,29 @@ class _Lock:
             for a, b in _runs(self.planned[:, f]):
                 if b >= n or b - a < 4 or standing[a:b].any():
                     continue
-                mid = (a + b) // 2
-                early = np.flatnonzero(foot.leaves[mid:b] & out[mid:b, f])
+                gone = (foot.leaves | foot.beyond)[a + 1:b]
+                early = np.flatnonzero(gone & out[a + 1:b, f])
                 if len(early):
-                    out[mid + early[0]:b, f] = False
+                    out[a + 1 + early[0]:b, f] = False
         return out
 
     def step(self) -> None:
         """One pass: the root path, the feet planted, the pelvis height, the leg solves.
 
         A stance foot the legs cannot hold to its toe-off (the pelvis moved as far as it
-        may) leaves the floor there: its stance ends, and the pass plans again.
+        may, or a leg angle beyond its range) leaves the floor there: its stance ends, and
+        the pass plans and solves again.
         """
-        skeleton, rot = self.skeleton, self.rot
-        k = skeleton.centre_of_mass(transforms=self.moved)
-        root, targets = self._plan(k)
-        for _ in range(2):  # a stance that ends earlier changes the flight, and so the plan
+        k = self.skeleton.centre_of_mass(transforms=self.moved)
+        for _ in range(3):  # a stance that ends earlier changes the flight, and so the plan
+            root, targets = self._plan(k)
+            legs = self._solve_legs(root, targets)
             released = self._released()
             if not (released != self.contact).any():
                 break
             self.set_contact(released)
-            root, targets = self._plan(k)
-        t = self.t
-        rot2, pos2 = rot.copy(), self.pos.copy()
-        for foot, target in zip(self.feet, targets):
-            angles, pose = _correct_leg(foot, self.values, rot, root, target, t, self.blend_s,
-                                        skeleton)
+        rot, rot2, pos2 = self.rot, self.rot.copy(), self.pos.copy()
+        for foot, (angles, pose) in zip(self.feet, legs):
             col, j = 3 + 3 * foot.j, foot.j
             self.out[:, col:col + 9] = angles
             rot2[:, j], rot2[:, j + 1], rot2[:, j + 2] = pose["thigh"], pose["shank"], pose["foot"]
@@ -521,6 +527,19 @@ class _Lock:
             rot2[:, j + 3] = pose["foot"] @ np.swapaxes(foot.R, 1, 2) @ rot[:, j + 3]
             pos2[:, j + 1:j + 4] = np.stack([pose["knee"], pose["ankle"], pose["ball"]], axis=1)
         self.moved = (rot2, pos2)
+
+    def _solve_legs(self, root, targets) -> list:
+        """Each leg's corrected angles and pose (:func:`_correct_leg`); marks ``beyond``,
+        the stance samples whose hip, knee or ankle angle is outside its range."""
+        legs = []
+        for foot, target in zip(self.feet, targets):
+            angles, pose = _correct_leg(foot, self.values, self.rot, root, target, self.t,
+                                        self.blend_s, self.skeleton)
+            cols = slice(3 + 3 * foot.j, 12 + 3 * foot.j)
+            outside = (angles < self.low[cols]) | (angles > self.high[cols])
+            foot.beyond = foot.on & outside.any(axis=1)
+            legs.append((angles, pose))
+        return legs
 
     def result(self) -> np.ndarray:
         """The poses, the toes bent off the floor."""
@@ -668,7 +687,8 @@ def lock_cycle(cycle: np.ndarray, phases: ContactPhases, stride_s: float, speed_
     phase3 = np.tile(grid, 3) + np.repeat([-1.0, 0.0, 1.0], m)
     tiled[:, 0] += L * phase3
     state = _Lock(tiled, phase3 * stride_s, phases.contact(phase3), skeleton,
-                  (np.tile(rot, (3, 1, 1, 1)), np.tile(pos, (3, 1, 1))), g, blend_s)
+                  (np.tile(rot, (3, 1, 1, 1)), np.tile(pos, (3, 1, 1))), g, blend_s,
+                  limits=limits)
     for _ in range(max(int(iterations), 1)):
         state.step()
         # the neighbours are the middle stride again, so it is solved as a periodic one
