@@ -637,6 +637,22 @@ class LockedStride:
         return _within(out, self.limits)  # the corrections too (inputs far off any cohort)
 
 
+def _pivot_phases(grid, rot, pos, on, skeleton: Skeleton) -> np.ndarray:
+    """The phases in stance ``on`` (m, 2) at which each foot's heel and the lower of its
+    ball and (rigid) toe tip are level: where the foot's lowest point passes from one to
+    the other, found by linear interpolation between the ``grid`` samples (m,)."""
+    out = []
+    for f, side in enumerate(_SIDES):
+        foot = SEGMENTS.index(f"{side}Foot")
+        heel = np.einsum("nij,j->ni", rot[:, foot], skeleton.heel[f])[:, 1]
+        tip = pos[:, foot + 1] + rot[:, foot + 1] @ skeleton.end_sites[f"{side}Toe"]
+        d = heel - np.minimum(pos[:, foot + 1, 1], tip[:, 1]) + pos[:, foot, 1]
+        cross = np.flatnonzero((np.sign(d[:-1]) != np.sign(d[1:])) & on[:-1, f] & on[1:, f])
+        out.append(grid[cross] + (grid[cross + 1] - grid[cross]) * d[cross]
+                   / (d[cross] - d[cross + 1]))
+    return np.concatenate(out)
+
+
 def lock_cycle(cycle: np.ndarray, phases: ContactPhases, stride_s: float, speed_m_s: float,
                skeleton: Skeleton, *, limits=None, n_grid: int = 150, g: float = GRAVITY,
                blend_s: float = BLEND_S, iterations: int = 2) -> LockedStride:
@@ -675,13 +691,21 @@ def lock_cycle(cycle: np.ndarray, phases: ContactPhases, stride_s: float, speed_
     # the contact events, and samples close around them, where the foot's motion turns
     events = np.array([0.0, phases.right_toe_off, phases.left_strike, phases.left_toe_off])
     near = (events[:, None] + [[-0.004, -0.002, 0.0, 0.002, 0.004]]).ravel() % 1.0
-    grid = np.unique(np.round(np.append(np.linspace(0.0, 1.0, int(n_grid) + 1)[:-1], near), 9))
-    grid = grid[np.append(True, np.diff(grid) > 1e-6)]  # no two samples at one instant
+    grid = np.append(np.linspace(0.0, 1.0, int(n_grid) + 1)[:-1], near)
+    for again in (True, False):
+        grid = np.unique(np.round(grid, 9))
+        grid = grid[np.append(True, np.diff(grid) > 1e-6)]  # no two samples at one instant
+        base = sample(grid)
+        rel = base.copy()
+        rel[:, :3] = 0.0
+        rot, pos = skeleton.global_transforms(rel)
+        if again:
+            # and where a stance foot's weight passes from heel to forefoot or back: the
+            # written frames interpolate the corrections between samples, and across that
+            # instant a fast foot slap would lift the foot off the floor in between
+            pivots = _pivot_phases(grid, rot, pos, phases.contact(grid), skeleton)
+            grid = np.append(grid, (pivots[:, None] + [[-0.001, 0.0, 0.001]]).ravel() % 1.0)
     m = len(grid)
-    base = sample(grid)
-    rel = base.copy()
-    rel[:, :3] = 0.0
-    rot, pos = skeleton.global_transforms(rel)
     L = speed_m_s * stride_s
     tiled = np.tile(base, (3, 1))
     phase3 = np.tile(grid, 3) + np.repeat([-1.0, 0.0, 1.0], m)
