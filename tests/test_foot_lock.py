@@ -256,3 +256,77 @@ def test_a_cycle_with_its_locked_strides_pickles_and_moves_the_same(runner):
     motion = runner.to_motion(n_cycles=2, fps=120)
     back = pickle.loads(pickle.dumps(runner))
     assert_allclose(back.to_motion(n_cycles=2, fps=120).values, motion.values, atol=0)
+
+
+def _contact_rows(values, sk, dt):
+    return bm.contact_report(bm.Motion(values, frame_time=dt, skeleton=sk))
+
+
+def test_a_foot_held_only_beyond_a_joints_range_leaves_and_the_flight_stays_ballistic(runner):
+    """The writer holds every angle inside its range (``limits``): a stance foot the legs
+    hold only with the ankle beyond it must leave the floor there, not hover or sink under
+    a clipped ankle while its 'stance' root is not ballistic."""
+    sk = bm.Skeleton.from_height(1.68)
+    T = runner.stride_duration_s
+    limits = {"RightFoot.z": (-65.0, 20.0)}  # the average runner's stance ankle reaches 28.6
+    stride = lock_cycle(runner.values, runner.contact, T, 3.5, sk, limits=limits)
+    n = 240
+    phase = np.arange(4 * n) / n
+    values = stride.frames(phase)
+    assert values[:, bm.VARIABLES.index("RightFoot.z")].max() <= 20.0
+    held = stride.phases
+    assert held.right_toe_off < 0.85 * runner.contact.right_toe_off  # ended early
+    pts = foot_points(sk, sk.global_transforms(values))
+    low = np.min([pts["Right" + p][:, 1] for p in ("Heel", "Ball", "ToeTip")], axis=0)
+    assert np.abs(low[held.contact(phase)[:, 0]]).max() < 1e-3  # on the floor while held
+    report = _contact_rows(values, sk, T / n)
+    assert (report.kind == "stance").all()
+    assert_allclose(report.flight_com_acc_g.dropna(), 1.0, atol=0.02)
+
+
+@pytest.mark.parametrize("n_grid", [40, 150])
+def test_a_held_foot_never_lifts_between_the_solved_samples(runner, n_grid):
+    """The written frames interpolate the corrections between solved samples: the foot
+    must not lift off the floor between them (a 2 mm contact test would split the stance).
+    Two samples see to it: one where the foot's weight passes from heel to forefoot (a fast
+    foot slap lifted it 2.4 mm on a sampled runner, 1.4 mm here on 40 samples), and each
+    touchdown sample exactly at its event (rounded to just before it, it was a swing
+    sample and the foot landed a sample later, 1.0 mm up in between)."""
+    sk = bm.Skeleton.from_height(1.68)
+    stride = lock_cycle(runner.values, runner.contact, runner.stride_duration_s, 3.5, sk,
+                        n_grid=n_grid)
+    phase = np.arange(2000) / 2000
+    pts = foot_points(sk, sk.global_transforms(stride.frames(phase)))
+    contact = stride.phases.contact(phase)
+    for f, side in enumerate(("Right", "Left")):
+        low = np.min([pts[side + p][:, 1] for p in ("Heel", "Ball", "ToeTip")], axis=0)
+        assert low[contact[:, f]].max() < 1e-3
+
+
+@pytest.fixture(scope="module")
+def crowd_model():
+    """The model benchmarks/bench_crowd.py samples its physics runners from."""
+    obs, _ = bm.load_observations("simulated-lab")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return bm.BioMotionGenerator.from_preset("mixed").fit(obs)
+
+
+#: Sampled runners of benchmarks/bench_crowd.py (``crowd_inputs(gen, 50, 11)``, runner ``i``
+#: ``Style(11, i)``), inputs rounded, whose written flights were 99 % and 64 % off g: held
+#: stance feet hovered where the writer clipped an ankle beyond its range, and a stance ended
+#: early lost the pelvis room that held its foot to mid-stance.
+FAILED_RUNNERS = {38: dict(age=34.3, sex="M", height_m=1.643, weight_kg=71.5, speed_m_s=5.06),
+                  40: dict(age=27.8, sex="F", height_m=1.595, weight_kg=53.9, speed_m_s=3.19)}
+
+
+@pytest.mark.slow  # the model's fit, 4-7 s
+@pytest.mark.parametrize("index", sorted(FAILED_RUNNERS))
+def test_sampled_runners_written_flights_are_ballistic(crowd_model, index):
+    cycle = crowd_model.cycle(**FAILED_RUNNERS[index], style=bm.Style(11, index))
+    report = bm.contact_report(cycle.to_motion(n_cycles=4, fps=120.0))
+    # every contact a stance (none split into a touch and a stance, none hovering away)
+    assert (report.kind == "stance").all(), report[["side", "kind", "contact_time_s"]]
+    acc = report.flight_com_acc_g.dropna()
+    assert len(acc) == 7
+    assert np.abs(acc - 1.0).max() <= 0.15, acc.tolist()

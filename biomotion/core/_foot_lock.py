@@ -695,6 +695,9 @@ def lock_cycle(cycle: np.ndarray, phases: ContactPhases, stride_s: float, speed_
     for again in (True, False):
         grid = np.unique(np.round(grid, 9))
         grid = grid[np.append(True, np.diff(grid) > 1e-6)]  # no two samples at one instant
+        # each event itself, not rounded: a touchdown rounded to just before its event is
+        # a swing sample, and the foot would land only at the next one (1 mm up between)
+        grid[np.abs(grid[:, None] - events[None]).argmin(axis=0)] = events
         base = sample(grid)
         rel = base.copy()
         rel[:, :3] = 0.0
