@@ -488,8 +488,9 @@ class _Lock:
         return root, targets
 
     def _released(self) -> np.ndarray:
-        """The contact with each stance ended where, after its touchdown, its foot leaves
-        or is held only with a leg angle beyond its range (:meth:`_solve_legs`)."""
+        """The contact with each stance ended where, after the first quarter of the planned
+        stance (the landing, which no stance ends in), its foot leaves or is held only with
+        a leg angle beyond its range (:meth:`_solve_legs`)."""
         out = self.contact.copy()
         n = len(out)
         standing = self.planned.all(axis=1)
@@ -497,10 +498,11 @@ class _Lock:
             for a, b in _runs(self.planned[:, f]):
                 if b >= n or b - a < 4 or standing[a:b].any():
                     continue
-                gone = (foot.leaves | foot.beyond)[a + 1:b]
-                early = np.flatnonzero(gone & out[a + 1:b, f])
+                first = a + (b - a) // 4
+                gone = (foot.leaves | foot.beyond)[first:b]
+                early = np.flatnonzero(gone & out[first:b, f])
                 if len(early):
-                    out[a + 1 + early[0]:b, f] = False
+                    out[first + early[0]:b, f] = False
         return out
 
     def step(self) -> None:
