@@ -389,8 +389,10 @@ def lock_feet(values: np.ndarray, times: np.ndarray, contact: np.ndarray, skelet
         A stance knee bends or straightens at most ``knee_band_deg`` from the
         model's to hold its foot; beyond, the pelvis moves up to
         ``pelvis_room_m`` from the model's path (three times that down while a
-        foot lands); beyond that, a foot that cannot be reached in the second
-        half of its stance leaves the floor there.
+        foot lands, over the first half of its planned stance); beyond that, a
+        foot that cannot be reached after the first quarter of its stance
+        leaves the floor there (so does, with ``lock_cycle``'s ``limits``, one
+        held only with a hip, knee or ankle angle beyond its range).
     iterations : int
         Passes of the root path and the leg solve with the centre of mass the
         legs' corrections move.
@@ -457,8 +459,8 @@ class _Lock:
         """Hold the feet in these stances (n, 2)."""
         self.contact = np.array(contact, dtype=bool)
         # the first half of each planned stance (not of the stance as held: a stance ended
-        # early would lose the room that lets its foot be held to the planned mid-stance,
-        # the earliest a stance may end, and its foot would leave the floor unreleased)
+        # early would lose the room that held its foot there, and the foot would leave the
+        # floor before the release point, hovering in a 'stance' whose root is not ballistic)
         self.landing = np.zeros(len(self.contact), bool)
         for f, foot in enumerate(self.feet):
             foot.hold(self.contact[:, f], foot.ankle[:, 1] + self.values[:, 1], self.t)
@@ -655,6 +657,35 @@ def _pivot_phases(grid, rot, pos, on, skeleton: Skeleton) -> np.ndarray:
     return np.concatenate(out)
 
 
+def _solve_grid(sample, phases: ContactPhases, n_grid: int, skeleton: Skeleton):
+    """The phases (m,) at which :func:`lock_cycle` solves the stride, its poses there (m, 72)
+    and their transforms (root at the origin).
+
+    ``n_grid`` uniform phases, and samples close around the contact events, where the
+    foot's motion turns, and around the instants a stance foot's weight passes from heel
+    to forefoot or back (:func:`_pivot_phases`): the written frames interpolate the
+    corrections between samples, and across such an instant a fast foot slap would lift
+    the foot off the floor in between.
+    """
+    events = np.array([0.0, phases.right_toe_off, phases.left_strike, phases.left_toe_off])
+    near = (events[:, None] + [[-0.004, -0.002, 0.0, 0.002, 0.004]]).ravel() % 1.0
+    grid = np.append(np.linspace(0.0, 1.0, n_grid + 1)[:-1], near)
+    for pivots in (True, False):
+        grid = np.unique(np.round(grid, 9))
+        grid = grid[np.append(True, np.diff(grid) > 1e-6)]  # no two samples at one instant
+        # each event itself, not rounded: a touchdown rounded to just before its event is
+        # a swing sample, and the foot would land only at the next one (1 mm up between)
+        grid[np.abs(grid[:, None] - events[None]).argmin(axis=0)] = events
+        base = sample(grid)
+        rel = base.copy()
+        rel[:, :3] = 0.0
+        rot, pos = skeleton.global_transforms(rel)
+        if pivots:
+            at = _pivot_phases(grid, rot, pos, phases.contact(grid), skeleton)
+            grid = np.append(grid, (at[:, None] + [[-0.001, 0.0, 0.001]]).ravel() % 1.0)
+    return grid, base, rot, pos
+
+
 def lock_cycle(cycle: np.ndarray, phases: ContactPhases, stride_s: float, speed_m_s: float,
                skeleton: Skeleton, *, limits=None, n_grid: int = 150, g: float = GRAVITY,
                blend_s: float = BLEND_S, iterations: int = 2) -> LockedStride:
@@ -690,26 +721,7 @@ def lock_cycle(cycle: np.ndarray, phases: ContactPhases, stride_s: float, speed_
     LockedStride
     """
     sample = cycle_sampler(cycle, limits)
-    # the contact events, and samples close around them, where the foot's motion turns
-    events = np.array([0.0, phases.right_toe_off, phases.left_strike, phases.left_toe_off])
-    near = (events[:, None] + [[-0.004, -0.002, 0.0, 0.002, 0.004]]).ravel() % 1.0
-    grid = np.append(np.linspace(0.0, 1.0, int(n_grid) + 1)[:-1], near)
-    for again in (True, False):
-        grid = np.unique(np.round(grid, 9))
-        grid = grid[np.append(True, np.diff(grid) > 1e-6)]  # no two samples at one instant
-        # each event itself, not rounded: a touchdown rounded to just before its event is
-        # a swing sample, and the foot would land only at the next one (1 mm up between)
-        grid[np.abs(grid[:, None] - events[None]).argmin(axis=0)] = events
-        base = sample(grid)
-        rel = base.copy()
-        rel[:, :3] = 0.0
-        rot, pos = skeleton.global_transforms(rel)
-        if again:
-            # and where a stance foot's weight passes from heel to forefoot or back: the
-            # written frames interpolate the corrections between samples, and across that
-            # instant a fast foot slap would lift the foot off the floor in between
-            pivots = _pivot_phases(grid, rot, pos, phases.contact(grid), skeleton)
-            grid = np.append(grid, (pivots[:, None] + [[-0.001, 0.0, 0.001]]).ravel() % 1.0)
+    grid, base, rot, pos = _solve_grid(sample, phases, int(n_grid), skeleton)
     m = len(grid)
     L = speed_m_s * stride_s
     tiled = np.tile(base, (3, 1))
