@@ -389,8 +389,10 @@ def lock_feet(values: np.ndarray, times: np.ndarray, contact: np.ndarray, skelet
         A stance knee bends or straightens at most ``knee_band_deg`` from the
         model's to hold its foot; beyond, the pelvis moves up to
         ``pelvis_room_m`` from the model's path (three times that down while a
-        foot lands); beyond that, a foot that cannot be reached in the second
-        half of its stance leaves the floor there.
+        foot lands, over the first half of its planned stance); beyond that, a
+        foot that cannot be reached after the first quarter of its stance
+        leaves the floor there (so does, with ``lock_cycle``'s ``limits``, one
+        held only with a hip, knee or ankle angle beyond its range).
     iterations : int
         Passes of the root path and the leg solve with the centre of mass the
         legs' corrections move.
@@ -430,7 +432,7 @@ class _Lock:
     make a periodic stride's neighbours copies of it)."""
 
     def __init__(self, values, t, contact, skeleton, transforms, g, blend_s,
-                 band_deg=KNEE_BAND_DEG, room_m=PELVIS_ROOM_M):
+                 band_deg=KNEE_BAND_DEG, room_m=PELVIS_ROOM_M, limits=None):
         if transforms is None:
             rel = values.copy()
             rel[:, :3] = 0.0
@@ -443,6 +445,11 @@ class _Lock:
         #: the model's root path, with the pelvis heights the stance legs need
         self.base = values[:, :3].copy()
         self.planned = np.array(contact, dtype=bool)
+        #: the joint ranges the legs' angles stay in (a motion writer clips to them, so a
+        #: foot held only beyond them would leave the floor where the clip moves it)
+        self.low, self.high = np.full(len(VARIABLES), -np.inf), np.full(len(VARIABLES), np.inf)
+        for name, (lo, hi) in (limits or {}).items():
+            self.low[VARIABLES.index(name)], self.high[VARIABLES.index(name)] = lo, hi
         self.set_contact(contact)
         self.out = values.copy()
         #: the segments' transforms with the legs as corrected (the centre of mass's)
@@ -451,10 +458,14 @@ class _Lock:
     def set_contact(self, contact: np.ndarray) -> None:
         """Hold the feet in these stances (n, 2)."""
         self.contact = np.array(contact, dtype=bool)
-        self.landing = np.zeros(len(self.contact), bool)  # the first half of each stance
+        # the first half of each planned stance (not of the stance as held: a stance ended
+        # early would lose the room that held its foot there, and the foot would leave the
+        # floor before the release point, hovering in a 'stance' whose root is not ballistic)
+        self.landing = np.zeros(len(self.contact), bool)
         for f, foot in enumerate(self.feet):
             foot.hold(self.contact[:, f], foot.ankle[:, 1] + self.values[:, 1], self.t)
-            for p, q in foot.runs:
+            foot.beyond = np.zeros(len(self.t), bool)
+            for p, q in _runs(self.planned[:, f]):
                 self.landing[p:(p + q) // 2] = True
 
     def _plan(self, k):
@@ -479,8 +490,9 @@ class _Lock:
         return root, targets
 
     def _released(self) -> np.ndarray:
-        """The contact with each stance ended where, in the second half of the planned
-        stance, its foot leaves."""
+        """The contact with each stance ended where, after the first quarter of the planned
+        stance (the landing, which no stance ends in), its foot leaves or is held only with
+        a leg angle beyond its range (:meth:`_solve_legs`)."""
         out = self.contact.copy()
         n = len(out)
         standing = self.planned.all(axis=1)
@@ -488,32 +500,30 @@ class _Lock:
             for a, b in _runs(self.planned[:, f]):
                 if b >= n or b - a < 4 or standing[a:b].any():
                     continue
-                mid = (a + b) // 2
-                early = np.flatnonzero(foot.leaves[mid:b] & out[mid:b, f])
+                first = a + (b - a) // 4
+                gone = (foot.leaves | foot.beyond)[first:b]
+                early = np.flatnonzero(gone & out[first:b, f])
                 if len(early):
-                    out[mid + early[0]:b, f] = False
+                    out[first + early[0]:b, f] = False
         return out
 
     def step(self) -> None:
         """One pass: the root path, the feet planted, the pelvis height, the leg solves.
 
         A stance foot the legs cannot hold to its toe-off (the pelvis moved as far as it
-        may) leaves the floor there: its stance ends, and the pass plans again.
+        may, or a leg angle beyond its range) leaves the floor there: its stance ends, and
+        the pass plans and solves again.
         """
-        skeleton, rot = self.skeleton, self.rot
-        k = skeleton.centre_of_mass(transforms=self.moved)
-        root, targets = self._plan(k)
-        for _ in range(2):  # a stance that ends earlier changes the flight, and so the plan
+        k = self.skeleton.centre_of_mass(transforms=self.moved)
+        for _ in range(3):  # a stance that ends earlier changes the flight, and so the plan
+            root, targets = self._plan(k)
+            legs = self._solve_legs(root, targets)
             released = self._released()
             if not (released != self.contact).any():
                 break
             self.set_contact(released)
-            root, targets = self._plan(k)
-        t = self.t
-        rot2, pos2 = rot.copy(), self.pos.copy()
-        for foot, target in zip(self.feet, targets):
-            angles, pose = _correct_leg(foot, self.values, rot, root, target, t, self.blend_s,
-                                        skeleton)
+        rot, rot2, pos2 = self.rot, self.rot.copy(), self.pos.copy()
+        for foot, (angles, pose) in zip(self.feet, legs):
             col, j = 3 + 3 * foot.j, foot.j
             self.out[:, col:col + 9] = angles
             rot2[:, j], rot2[:, j + 1], rot2[:, j + 2] = pose["thigh"], pose["shank"], pose["foot"]
@@ -521,6 +531,19 @@ class _Lock:
             rot2[:, j + 3] = pose["foot"] @ np.swapaxes(foot.R, 1, 2) @ rot[:, j + 3]
             pos2[:, j + 1:j + 4] = np.stack([pose["knee"], pose["ankle"], pose["ball"]], axis=1)
         self.moved = (rot2, pos2)
+
+    def _solve_legs(self, root, targets) -> list:
+        """Each leg's corrected angles and pose (:func:`_correct_leg`); marks ``beyond``,
+        the stance samples whose hip, knee or ankle angle is outside its range."""
+        legs = []
+        for foot, target in zip(self.feet, targets):
+            angles, pose = _correct_leg(foot, self.values, self.rot, root, target, self.t,
+                                        self.blend_s, self.skeleton)
+            cols = slice(3 + 3 * foot.j, 12 + 3 * foot.j)
+            outside = (angles < self.low[cols]) | (angles > self.high[cols])
+            foot.beyond = foot.on & outside.any(axis=1)
+            legs.append((angles, pose))
+        return legs
 
     def result(self) -> np.ndarray:
         """The poses, the toes bent off the floor."""
@@ -618,6 +641,51 @@ class LockedStride:
         return _within(out, self.limits)  # the corrections too (inputs far off any cohort)
 
 
+def _pivot_phases(grid, rot, pos, on, skeleton: Skeleton) -> np.ndarray:
+    """The phases in stance ``on`` (m, 2) at which each foot's heel and the lower of its
+    ball and (rigid) toe tip are level: where the foot's lowest point passes from one to
+    the other, found by linear interpolation between the ``grid`` samples (m,)."""
+    out = []
+    for f, side in enumerate(_SIDES):
+        foot = SEGMENTS.index(f"{side}Foot")
+        heel = np.einsum("nij,j->ni", rot[:, foot], skeleton.heel[f])[:, 1]
+        tip = pos[:, foot + 1] + rot[:, foot + 1] @ skeleton.end_sites[f"{side}Toe"]
+        d = heel - np.minimum(pos[:, foot + 1, 1], tip[:, 1]) + pos[:, foot, 1]
+        cross = np.flatnonzero((np.sign(d[:-1]) != np.sign(d[1:])) & on[:-1, f] & on[1:, f])
+        out.append(grid[cross] + (grid[cross + 1] - grid[cross]) * d[cross]
+                   / (d[cross] - d[cross + 1]))
+    return np.concatenate(out)
+
+
+def _solve_grid(sample, phases: ContactPhases, n_grid: int, skeleton: Skeleton):
+    """The phases (m,) at which :func:`lock_cycle` solves the stride, its poses there (m, 72)
+    and their transforms (root at the origin).
+
+    ``n_grid`` uniform phases, and samples close around the contact events, where the
+    foot's motion turns, and around the instants a stance foot's weight passes from heel
+    to forefoot or back (:func:`_pivot_phases`): the written frames interpolate the
+    corrections between samples, and across such an instant a fast foot slap would lift
+    the foot off the floor in between.
+    """
+    events = np.array([0.0, phases.right_toe_off, phases.left_strike, phases.left_toe_off])
+    near = (events[:, None] + [[-0.004, -0.002, 0.0, 0.002, 0.004]]).ravel() % 1.0
+    grid = np.append(np.linspace(0.0, 1.0, n_grid + 1)[:-1], near)
+    for pivots in (True, False):
+        grid = np.unique(np.round(grid, 9))
+        grid = grid[np.append(True, np.diff(grid) > 1e-6)]  # no two samples at one instant
+        # each event itself, not rounded: a touchdown rounded to just before its event is
+        # a swing sample, and the foot would land only at the next one (1 mm up between)
+        grid[np.abs(grid[:, None] - events[None]).argmin(axis=0)] = events
+        base = sample(grid)
+        rel = base.copy()
+        rel[:, :3] = 0.0
+        rot, pos = skeleton.global_transforms(rel)
+        if pivots:
+            at = _pivot_phases(grid, rot, pos, phases.contact(grid), skeleton)
+            grid = np.append(grid, (at[:, None] + [[-0.001, 0.0, 0.001]]).ravel() % 1.0)
+    return grid, base, rot, pos
+
+
 def lock_cycle(cycle: np.ndarray, phases: ContactPhases, stride_s: float, speed_m_s: float,
                skeleton: Skeleton, *, limits=None, n_grid: int = 150, g: float = GRAVITY,
                blend_s: float = BLEND_S, iterations: int = 2) -> LockedStride:
@@ -653,22 +721,15 @@ def lock_cycle(cycle: np.ndarray, phases: ContactPhases, stride_s: float, speed_
     LockedStride
     """
     sample = cycle_sampler(cycle, limits)
-    # the contact events, and samples close around them, where the foot's motion turns
-    events = np.array([0.0, phases.right_toe_off, phases.left_strike, phases.left_toe_off])
-    near = (events[:, None] + [[-0.004, -0.002, 0.0, 0.002, 0.004]]).ravel() % 1.0
-    grid = np.unique(np.round(np.append(np.linspace(0.0, 1.0, int(n_grid) + 1)[:-1], near), 9))
-    grid = grid[np.append(True, np.diff(grid) > 1e-6)]  # no two samples at one instant
+    grid, base, rot, pos = _solve_grid(sample, phases, int(n_grid), skeleton)
     m = len(grid)
-    base = sample(grid)
-    rel = base.copy()
-    rel[:, :3] = 0.0
-    rot, pos = skeleton.global_transforms(rel)
     L = speed_m_s * stride_s
     tiled = np.tile(base, (3, 1))
     phase3 = np.tile(grid, 3) + np.repeat([-1.0, 0.0, 1.0], m)
     tiled[:, 0] += L * phase3
     state = _Lock(tiled, phase3 * stride_s, phases.contact(phase3), skeleton,
-                  (np.tile(rot, (3, 1, 1, 1)), np.tile(pos, (3, 1, 1))), g, blend_s)
+                  (np.tile(rot, (3, 1, 1, 1)), np.tile(pos, (3, 1, 1))), g, blend_s,
+                  limits=limits)
     for _ in range(max(int(iterations), 1)):
         state.step()
         # the neighbours are the middle stride again, so it is solved as a periodic one
