@@ -202,16 +202,30 @@ class Student:
             has_text="Method (preset)")
         if not box.is_visible():
             self.page.locator('[data-testid="stSidebar"]').get_by_text("Model settings").click()
-        box.click()
-        self.page.get_by_role("option", name=label, exact=True).click()
+        self._pick(box, label)
         self.method = label.split()[0]
         self.settle(title, f"{title} method {self.method}")
 
     def choose_cohort(self, name: str, title: str) -> None:
-        self.page.locator('[data-testid="stSidebar"] [data-testid="stSelectbox"]').first.click()
-        self.page.get_by_role("option", name=name, exact=True).click()
+        self._pick(self.page.locator('[data-testid="stSidebar"] [data-testid="stSelectbox"]').first,
+                   name)
         self.cohort = name
         self.settle(title, f"{title} after switching")
+
+    def _pick(self, box, option: str) -> None:
+        """Open a selectbox and click one of its options.  A rerun that lands just after the
+        click closes the list again, as for any user, so open it up to three times."""
+        for attempt in range(3):
+            box.click()
+            item = self.page.get_by_role("option", name=option, exact=True)
+            try:
+                item.wait_for(state="visible", timeout=15_000)
+            except Exception:  # noqa: BLE001 - playwright's TimeoutError; opened again
+                if attempt == 2:
+                    raise
+                continue
+            item.click()
+            return
 
 
 def journey_pass(student: Student, tmp_path: Path, n: int) -> None:

@@ -41,7 +41,7 @@ def _upload(student: Student, zip_path: Path, csv_path: Path) -> None:
     assert "is now the cohort in use" in state["text"]
 
 
-def test_a_class_with_own_seeds_and_uploads(server, tmp_path, good_upload):
+def test_a_class_with_own_seeds_and_uploads(server, tmp_path, good_upload):  # noqa: F811 (fixture)
     from playwright.sync_api import sync_playwright
 
     url, log = server
