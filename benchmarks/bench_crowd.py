@@ -54,7 +54,7 @@ import pandas as pd
 import biomotion as bm  # noqa: E402
 from independent_fk import pybvh_points  # noqa: E402  (benchmarks/, beside this script)
 from report import write_json  # noqa: E402
-from bench_physics import TARGETS, force_plate, rom_violations  # noqa: E402
+from bench_physics import TARGETS, contact_worst, force_plate, rom_violations  # noqa: E402
 
 COHORTS = ("simulated-lab", "hamner2013", "bmc-ric")
 MODELS = {"generator": "mixed", "paper": "paper"}
@@ -132,15 +132,7 @@ def physics(gen, n: int, seed: int, folder: Path, sampled: bool = True) -> dict:
     df = pd.DataFrame(rows)
     return {"runners": n, "sampled": sampled,
             "speeds_m_s": [float(table.speed_m_s.min()), float(table.speed_m_s.max())],
-            "slide_fraction_max": float(df.slide_fraction.max()),
-            "floor_mid_abs_max_m": float(df.floor_mid_m.max()),
-            "lowest_m_min": float(df.lowest_m.min()),
-            "contact_rel_min": float(df.contact_rel.min()),
-            "contact_rel_max": float(df.contact_rel.max()),
-            "flight_points_min": float(df.flight_points.min()),
-            "flight_points_max": float(df.flight_points.max()),
-            "acc_rel_worst": float(df.acc_rel_worst.max()),
-            "rom_violations": int(df.rom_violations.sum()),
+            **contact_worst(df),
             "shrunk_to_rom": int((df.rom_scale < 1).sum()),
             # the share of runners meeting each target
             "share_ok": {

@@ -441,7 +441,8 @@ def model_block(name: str, quick: bool, bvhio: bool, preset: str) -> dict | None
             "worst": worst(df), "extreme_inputs": extremes, "frame": df}
 
 
-def worst(df: pd.DataFrame) -> dict:
+def contact_worst(df: pd.DataFrame) -> dict:
+    """The worst feet, contact and flight figures of a set of files (bench_crowd's too)."""
     return {
         "slide_fraction_max": float(df.slide_fraction.max()),
         "floor_mid_abs_max_m": float(df.floor_mid_m.max()),
@@ -451,9 +452,14 @@ def worst(df: pd.DataFrame) -> dict:
         "flight_points_min": float(df.flight_points.min()),
         "flight_points_max": float(df.flight_points.max()),
         "acc_rel_worst": float(df.acc_rel_worst.max()),
+        "rom_violations": int(df.rom_violations.sum())}
+
+
+def worst(df: pd.DataFrame) -> dict:
+    return {
+        **contact_worst(df),
         "speed_rel_abs_max": float(df.speed_rel.abs().max()),
         "seam_ratio_max": float(df.seam_ratio.max()),
-        "rom_violations": int(df.rom_violations.sum()),
         "flight_speed_ratio_median": float(df.flight_speed_ratio.median()),
         "flight_speed_ratio_max": float(df.flight_speed_ratio.max()),
         "hand_min_H": float(df.hand_min_H.min()), "hand_max_H": float(df.hand_max_H.max()),
