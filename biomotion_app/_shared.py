@@ -387,10 +387,11 @@ def validation_key(src: str, n_samples: int, protocol: str, preset: str, pa_iter
     same PCs share one run; a data-driven parallel-analysis null (``matched``): the
     iterations and seed too."""
     base = (src, n_samples, protocol, preset)
-    if settings_free(preset):
-        return base
     params = {**bm.preset_params(preset), **validation_params(preset, pa_iterations, seed)}
-    if params.get("pa_null", "identity") != "identity":
+    decided_by = bm.seed_dependence(params)
+    if decided_by == "none":
+        return base
+    if decided_by == "seed":
         return (*base, int(params["pa_iterations"]), int(seed))  # matched: its own 200
     return (*base, "pcs", fold_components(src, n_samples, protocol, preset, pa_iterations,
                                           seed))

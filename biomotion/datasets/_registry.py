@@ -77,14 +77,20 @@ def _cache_key() -> str:
     from .. import __version__  # noqa: PLC0415 (package import order)
     from ._calibration import DEFAULT_CALIBRATION  # noqa: PLC0415
 
-    digest = hashlib.sha256(DEFAULT_CALIBRATION.read_bytes())
+    digest = code_digest(hashlib.sha256(DEFAULT_CALIBRATION.read_bytes()), _DATA_CODE)
+    return f"{__version__}-{digest.hexdigest()[:12]}"
+
+
+def code_digest(digest, names):
+    """``digest`` (a hashlib object) updated with the path and bytes of the package's code in
+    ``names`` (subpackages or modules, relative to the package), in a fixed order."""
     package = Path(__file__).resolve().parents[1]
-    for name in _DATA_CODE:
+    for name in names:
         where = package / name
         for path in sorted(where.rglob("*.py")) if where.is_dir() else [where]:
             digest.update(path.relative_to(package).as_posix().encode())
             digest.update(path.read_bytes())
-    return f"{__version__}-{digest.hexdigest()[:12]}"
+    return digest
 
 
 def _location(name: str) -> Path:

@@ -28,7 +28,7 @@ from ._results import ValidationResults
 from ._results_io import FORMAT, load_validation, save_validation
 from ._validation import data_hash, fold_components, validate
 
-__all__ = ["validation_identity", "stored_validate"]
+__all__ = ["validation_identity", "stored_validate", "seed_dependence"]
 
 #: Parameters that reach a validation only through each fold's retained count.
 _PA_ONLY = ("random_state", "pa_iterations")
@@ -38,14 +38,10 @@ _PA_ONLY = ("random_state", "pa_iterations")
 def _code_hash() -> str:
     """The version and the code of the model and the validation (what a stored run used)."""
     from .. import __version__  # noqa: PLC0415 (package import order)
+    from ..datasets._registry import code_digest  # noqa: PLC0415
 
-    digest = hashlib.sha256(__version__.encode())
-    package = Path(__file__).resolve().parents[1]
-    for name in ("model", "evaluation"):
-        for path in sorted((package / name).rglob("*.py")):
-            digest.update(path.relative_to(package).as_posix().encode())
-            digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
+    return code_digest(hashlib.sha256(__version__.encode()), ("model", "evaluation")
+                       ).hexdigest()[:16]
 
 
 def validation_identity(obs: Observations, protocol: str = "loso", *, preset: str,
@@ -57,24 +53,37 @@ def validation_identity(obs: Observations, protocol: str = "loso", *, preset: st
     ``components``: :func:`fold_components` of these settings when already known.
     """
     from ..model._presets import preset_params  # noqa: PLC0415
-    from ..model._regressions import step5_class  # noqa: PLC0415
 
     given = dict(generator_params or {})
-    params = {**preset_params(preset), **given}
     fixed = {k: v for k, v in sorted(given.items()) if k not in _PA_ONLY}
     identity = {"format": FORMAT, "code": _code_hash(), "data": data_hash(obs),
                 "protocol": protocol, "preset": preset, "params": fixed,
                 "sample_seed": sample_seed}
-    if not step5_class(params).per_pc:
-        return identity  # every PC is used: the seed and iterations change nothing
-    if params.get("pa_null", "identity") != "identity" or params.get(
-            "n_components", "parallel") != "parallel":
+    decided_by = seed_dependence({**preset_params(preset), **given})
+    if decided_by == "none":
+        return identity
+    if decided_by == "seed":
         identity["params"] = {k: v for k, v in sorted(given.items())}
         return identity
     if components is None:
         components = fold_components(obs, protocol, preset=preset, generator_params=given)
     identity["components"] = list(map(int, components))
     return identity
+
+
+def seed_dependence(params: dict) -> str:
+    """How the parallel analysis's seed and iterations reach a validation with these
+    generator parameters: ``"none"`` (step 5 predicts from every PC: they change
+    nothing), ``"seed"`` (a data-driven null or a fixed count: they key the run
+    themselves) or ``"components"`` (only through the PCs each fold retains)."""
+    from ..model._regressions import step5_class  # noqa: PLC0415
+
+    if not step5_class(params).per_pc:
+        return "none"
+    if params.get("pa_null", "identity") != "identity" or params.get(
+            "n_components", "parallel") != "parallel":
+        return "seed"
+    return "components"
 
 
 def _folder() -> Path:
