@@ -20,6 +20,7 @@ def main() -> None:
                      default=(i == 0))
              for i, (file, title, icon) in enumerate(PAGES)]
     page = st.navigation(pages)
+    _shared.work_pool()  # the worker processes start with the server's first page view
     _shared.sidebar()
     page.run()
 

@@ -171,11 +171,26 @@ def _describe(values_s: list[float]) -> dict:
             "p95_ms": float(np.percentile(v, 95)), "max_ms": float(v.max())}
 
 
+def _family(pid: int) -> list[int]:
+    """A process and its descendants (the server's worker pool), from /proc (Linux)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        for task in Path(f"/proc/{p}/task").glob("*/children"):
+            todo += [int(c) for c in task.read_text().split()]
+    return out
+
+
 def _cpu_seconds(pids: list[int]) -> float:
-    """User + system CPU time (s) of processes, from /proc (Linux)."""
+    """User + system CPU time (s) of processes and their worker processes, from /proc
+    (Linux); a worker that has exited is no longer counted."""
     total = 0
-    for pid in pids:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    for pid in (p for root in pids for p in _family(root)):
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except FileNotFoundError:
+            continue
         total += int(fields[11]) + int(fields[12])  # utime, stime
     return total / os.sysconf("SC_CLK_TCK")
 

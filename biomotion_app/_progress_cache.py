@@ -88,12 +88,24 @@ def store(name: str, max_entries: int = 16) -> ProgressCache:
     return ProgressCache(max_entries)
 
 
+class _Bar:
+    """A progress callback drawing one bar in its slot, which it fills only once called."""
+
+    def __init__(self, text: str):
+        self.text, self.slot = text, st.empty()
+
+    def __call__(self, done: int, total: int) -> None:
+        self.slot.progress(min(1.0, done / max(total, 1)), text=f"{self.text}: {done} of {total}")
+
+    def waiting(self, position: int) -> None:
+        """The job waits for a free worker process (``position`` 1: it starts next)."""
+        ahead = "it starts next" if position == 1 else f"{position - 1} before it"
+        self.slot.progress(0.0, text=f"{self.text}: waiting for a free worker ({ahead})")
+
+
 def progress_bar(text: str) -> tuple[Progress, Callable[[], None]]:
-    """A progress callback that draws a bar only once it is called, and a function that
-    removes the bar.  A stored result never calls the callback, so no bar flashes."""
-    slot = st.empty()
-
-    def update(done: int, total: int) -> None:
-        slot.progress(min(1.0, done / max(total, 1)), text=f"{text}: {done} of {total}")
-
-    return update, slot.empty
+    """A progress callback that draws a bar only once it is called (it also shows a job's
+    place in the worker pool's queue: ``.waiting(position)``), and a function that removes
+    the bar.  A stored result never calls the callback, so no bar flashes."""
+    bar = _Bar(text)
+    return bar, bar.slot.empty

@@ -28,9 +28,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import streamlit as st
+from streamlit.runtime.scriptrunner import get_script_run_ctx
 
 import biomotion as bm
-from biomotion_app import _progress_cache, _upload_space
+from biomotion_app import _jobs, _progress_cache, _upload_space, _work_pool
 from biomotion_app._markdown import literal
 from biomotion_app._progress_cache import Progress
 
@@ -282,12 +283,8 @@ def generator(src: str, n_samples: int, preset: str, pa_iterations: int, seed: i
 @st.cache_resource(show_spinner="Fitting the generator (PCA, parallel analysis, PLS)...",
                    max_entries=8)
 def _fitted_generator(src: str, n_samples: int, preset: str, pa_iterations: int, seed: int):
-    obs = observations(src, n_samples)[0]
-    # Its notices (dropped or imputed factors) are kept in gen.notices_.
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        return bm.BioMotionGenerator.from_preset(preset, pa_iterations=pa_iterations,
-                                                 random_state=seed).fit(obs)
+    return in_worker(("fit", src, n_samples, preset, pa_iterations, seed), _jobs.fit,
+                     observations(src, n_samples)[0], preset, pa_iterations, seed)
 
 
 def current_generator():
@@ -342,9 +339,39 @@ def parallel(src: str, n_samples: int, n_iter: int, quantile: float, seed: int,
     """
     return _progress_cache.store("parallel", 16).get_or_compute(
         (src, n_samples, n_iter, quantile, seed),
-        lambda p: bm.parallel_analysis(observations(src, n_samples)[0], n_iter=n_iter,
-                                       quantile=quantile, random_state=seed, progress=p),
+        lambda p: in_worker(("parallel", src, n_samples, n_iter, quantile, seed),
+                            _jobs.parallel_analysis, observations(src, n_samples)[0], n_iter,
+                            quantile, seed, progress=p),
         progress)
+
+
+@st.cache_resource(show_spinner=False)
+def work_pool() -> _work_pool.WorkPool | None:
+    """The server's pool of worker processes (``$BIOMOTION_WORKERS``, default one per core;
+    0: none, work runs in the page's thread)."""
+    workers = _work_pool.workers_from_environment()
+    return _work_pool.WorkPool(workers) if workers else None
+
+
+def in_worker(key: tuple, fn: Callable, *args, progress: Progress | None = None):
+    """``fn(*args, progress=...)`` in the server's worker pool, shared by ``key`` with any
+    session asking for the same while it waits or runs, fair between sessions; in this
+    thread when the server has no pool.  ``progress`` (a :func:`progress_bar` callback)
+    shows the job's place in the queue, then its progress."""
+    pool = work_pool()
+    if pool is None:
+        return fn(*args, progress=progress)
+
+    def update(job: _work_pool.Job, position: int) -> None:
+        if progress is None:
+            return
+        if position and hasattr(progress, "waiting"):
+            progress.waiting(position)
+        elif job.total:
+            progress(job.done, job.total)
+
+    ctx = get_script_run_ctx()
+    return pool.run(key, ctx.session_id if ctx is not None else "", fn, *args, update=update)
 
 
 def validation_params(preset: str, pa_iterations: int, seed: int) -> dict:
@@ -374,8 +401,8 @@ def fold_components(src: str, n_samples: int, protocol: str, preset: str, pa_ite
 
 @st.cache_data(show_spinner="Counting the PCs each fold retains...", max_entries=256)
 def _fold_components(src: str, n_samples: int, protocol: str, step4: tuple) -> tuple[int, ...]:
-    return bm.fold_components(observations(src, n_samples)[0], protocol,
-                              generator_params=dict(step4))
+    return in_worker(("fold_components", src, n_samples, protocol, step4),
+                     _jobs.fold_components, observations(src, n_samples)[0], protocol, step4)
 
 
 def validation_key(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,
@@ -420,14 +447,12 @@ def validation_run(src: str, n_samples: int, protocol: str, preset: str, pa_iter
     held = key in _validation_store()
 
     def compute(p):
-        obs = observations(src, n_samples)[0]
-        params = validation_params(preset, pa_iterations, seed)
-        if src.startswith("csv:"):  # an upload: kept in this server's memory only
-            return bm.validate(obs, protocol, preset=preset, generator_params=params,
-                               progress=p, sample_seed=SAMPLE_SEED), False
-        return bm.stored_validate(obs, protocol, preset=preset, generator_params=params,
-                                  sample_seed=SAMPLE_SEED, progress=p,
-                                  components=key[5] if key[4:5] == ("pcs",) else None)
+        # An upload's run is kept in this server's memory only, never stored on disk.
+        return in_worker(("validation", *key), _jobs.validation,
+                         observations(src, n_samples)[0], protocol, preset,
+                         validation_params(preset, pa_iterations, seed), SAMPLE_SEED,
+                         key[5] if key[4:5] == ("pcs",) else None,
+                         not src.startswith("csv:"), progress=p)
 
     res, from_disk = _validation_store().get_or_compute(key, compute, progress)
     return res, held or from_disk
@@ -687,7 +712,8 @@ def run_page(body: Callable[[], None]) -> None:
     """Run a page body; bad data shows a message, never a traceback."""
     try:
         body()
-    except (bm.DataError, ValueError, KeyError, OSError, IndexError) as exc:
+    except (bm.DataError, ValueError, KeyError, OSError, IndexError,
+            _work_pool.ServerBusy) as exc:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         st.error(literal(public_text(f"{message}")))
         table = problems_table(exc)

@@ -22,6 +22,10 @@ sys.path.append(str(ROOT / "benchmarks"))
 # Strict mode: a bug (an exception that is not bad data) fails a test loudly, even where
 # biomotion reports and skips a failure in use (one trial of a cohort, the CLI; docs/security.md).
 os.environ.setdefault("BIOMOTION_STRICT", "1")
+# The app's heavy work runs in worker processes (biomotion_app._work_pool) on a server; the
+# in-process app tests run it in the page's thread instead, where they patch and count calls.
+# tests/test_work_pool.py tests the pool, and the browser tests' servers start with one.
+os.environ.setdefault("BIOMOTION_WORKERS", "0")
 
 SHARED = ROOT.parent / "shared" / "datasets"
 HAMNER = SHARED / "hamner2013-running"

@@ -63,6 +63,10 @@ MAX_ABS_VALUE = 1e6
 #: guesses counted per code (a class of 40 playing 250 rounds each).
 MAX_CLASS_CODES = 64
 MAX_CLASS_GUESSES = 10_000
+#: The app's worker pool (biomotion_app/_work_pool.py): computations waiting in all (a class of
+#: 60, each with one), and waiting or running per session (a page asks for one at a time).
+MAX_JOBS_WAITING = 64
+MAX_JOBS_PER_SESSION = 4
 #: Plausible stride durations (s) a model may predict (a sprint ~0.5 s, a jog ~0.8 s).
 MIN_STRIDE_S, MAX_STRIDE_S = 0.2, 3.0
 
@@ -83,6 +87,10 @@ LIMITS: dict[str, tuple[float, float, str, str]] = {
                      "cohort (app)"),
     "request_cpu_s": (0, MAX_REQUEST_CPU_S, "s", "estimated server CPU time of one click in "
                       "the app (an on-request validation)"),
+    "jobs_waiting": (0, MAX_JOBS_WAITING, "jobs", "computations waiting for the app's worker "
+                     "processes (more: the server says it is busy)"),
+    "jobs_per_session": (1, MAX_JOBS_PER_SESSION, "jobs", "computations of one app session "
+                         "waiting or running"),
     "samples": (MIN_SAMPLES, MAX_SAMPLES, "samples", "samples per normalised stride "
                 "(cycles --samples; an observations table's variable@sample columns)"),
     "pa_iterations": (1, MAX_PA_ITERATIONS, "iterations",

@@ -1,0 +1,135 @@
+"""The app's worker pool (biomotion_app._work_pool): work in other processes, shared by key,
+round robin between sessions, bounded, with queue position and progress."""
+
+import os
+
+import pytest
+
+from biomotion_app._work_pool import ServerBusy, WorkPool, workers_from_environment
+
+import _pool_jobs as jobs
+
+
+@pytest.fixture(scope="module")
+def pool():
+    p = WorkPool(workers=1, max_waiting=8, max_per_session=4)
+    yield p
+    p.shutdown()
+
+
+def test_runs_in_a_worker_process(pool):
+    assert pool.run("pid", "s1", jobs.pid) != os.getpid()
+
+
+def test_same_key_is_one_job(pool):
+    a = pool.submit("same", "s1", jobs.started, 0.5)
+    b = pool.submit("same", "s2", jobs.started, 0.5)
+    assert a is b
+    assert pool.wait(a) == pool.wait(b)
+    # Once done, the key runs again (results are kept by the caller's cache, not here).
+    c = pool.submit("same", "s1", jobs.started, 0.0)
+    assert c is not a and pool.wait(c) > pool.wait(a)
+
+
+def test_round_robin_between_sessions(pool):
+    blocker = pool.submit("blocker", "s0", jobs.started, 1.0)
+    a = [pool.submit(f"a{i}", "A", jobs.started, 0.05) for i in range(3)]
+    b = pool.submit("b0", "B", jobs.started, 0.05)
+    # A asked first, for three runs; B's one run starts second, not fourth.
+    assert [pool.position(j) for j in (*a, b)] == [1, 3, 4, 2]
+    starts = {name: pool.wait(j) for name, j in (("a0", a[0]), ("a1", a[1]), ("a2", a[2]),
+                                                    ("b0", b))}
+    pool.wait(blocker)
+    assert sorted(starts, key=starts.get) == ["a0", "b0", "a1", "a2"]
+    assert pool.position(b) == 0
+
+
+def test_position_then_progress_reach_the_caller(pool):
+    pool.submit("ahead", "s0", jobs.started, 0.6)
+    seen = []
+    assert pool.run("count", "s1", jobs.counting, 4,
+                    update=lambda job, position: seen.append((position, job.done,
+                                                              job.total))) == 4
+    positions = [p for p, _, _ in seen]
+    assert positions[0] == 1 and 0 in positions  # waited first, then ran
+    done = [d for p, d, _ in seen if p == 0]
+    assert done == sorted(done) and max(done) >= 2  # progress relayed as it ran
+
+
+def test_errors_reach_the_caller(pool):
+    with pytest.raises(ValueError, match="row 3: bad"):
+        pool.run("fail", "s1", jobs.failing, "row 3: bad")
+    assert pool.run("after-fail", "s1", jobs.pid) > 0
+
+
+def test_a_dead_worker_is_reported_and_replaced():
+    p = WorkPool(workers=1)
+    try:
+        with pytest.raises(RuntimeError, match="worker process stopped"):
+            p.run("die", "s1", jobs.dying)
+        assert p.run("after", "s1", jobs.pid) > 0
+    finally:
+        p.shutdown()
+
+
+def test_bounds_refuse_with_a_reason():
+    p = WorkPool(workers=1, max_waiting=3, max_per_session=2)
+    try:
+        p.submit("run", "s0", jobs.started, 1.0)  # running: not waiting
+        p.submit("w1", "s1", jobs.started, 0.0)
+        p.submit("w2", "s1", jobs.started, 0.0)
+        with pytest.raises(ServerBusy, match="you already have 2 computations"):
+            p.submit("w3", "s1", jobs.started, 0.0)
+        p.submit("w4", "s2", jobs.started, 0.0)
+        with pytest.raises(ServerBusy, match="busy: 3 computations are waiting"):
+            p.submit("w5", "s3", jobs.started, 0.0)
+        # Joining a job already queued is never refused.
+        assert p.submit("w1", "s9", jobs.started, 0.0).session == "s1"
+    finally:
+        p.shutdown()
+
+
+@pytest.mark.parametrize("value, expected", [("0", 0), ("3", 3), (" 2 ", 2)])
+def test_workers_from_environment(value, expected):
+    assert workers_from_environment(value) == expected
+
+
+@pytest.mark.parametrize("value, match", [("two", "expected a whole number"),
+                                          ("-1", "expected 0"), ("65", "expected 0")])
+def test_workers_from_environment_refuses(value, match):
+    with pytest.raises(ValueError, match=f"BIOMOTION_WORKERS=.*{match}"):
+        workers_from_environment(value)
+
+
+def test_workers_default(monkeypatch):
+    monkeypatch.delenv("BIOMOTION_WORKERS", raising=False)
+    assert 1 <= workers_from_environment() <= 4
+
+
+@pytest.mark.slow
+def test_the_app_validates_in_a_worker(monkeypatch, tmp_path):
+    """A validation the app asks for runs in a worker process, reports its progress, lands
+    in the disk store, and is the run the page's own thread reads back."""
+    import pandas as pd
+
+    from biomotion_app import _progress_cache
+    from biomotion_app import _shared as sh
+
+    monkeypatch.setenv("BIOMOTION_CACHE", str(tmp_path))  # before the workers start
+    p = WorkPool(workers=1)
+    try:
+        monkeypatch.setattr(sh, "work_pool", lambda: p)
+        _progress_cache.store.clear()
+        seen = []
+        args = ("simulated-lab", sh.N_SAMPLES, "loso", "paper", 1000, 0)
+        res, stored = sh.validation_run(*args, lambda done, total: seen.append((done, total)))
+        assert not stored and seen and {total for _, total in seen} == {res.n_folds}
+        assert list(tmp_path.rglob("*.npz")), "the worker stored nothing"
+        monkeypatch.setattr(sh, "work_pool", lambda: None)  # now read here, in this thread
+        _progress_cache.store.clear()
+        again, stored = sh.validation_run(*args)
+        assert stored
+        pd.testing.assert_frame_equal(again.per_curve, res.per_curve)
+    finally:
+        _progress_cache.store.clear()
+        p.shutdown()
