@@ -25,4 +25,7 @@ def main() -> None:
     page.run()
 
 
-main()
+# Streamlit runs this file as __main__; the worker processes (biomotion_app/_work_pool.py,
+# started with spawn) import it as __mp_main__ and must not run the app.
+if __name__ == "__main__":
+    main()

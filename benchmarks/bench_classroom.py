@@ -147,7 +147,7 @@ def _free_port() -> int:
 
 def start_server(options: tuple[str, ...] = ()) -> tuple[subprocess.Popen, str]:
     port = _free_port()
-    log = tempfile.TemporaryFile()
+    log = open(f"/tmp/pf/server-{port}.log", "wb") if os.environ.get("BENCH_LOGS") else tempfile.TemporaryFile()
     proc = subprocess.Popen(
         [sys.executable, "-m", "streamlit", "run", "app.py", "--server.headless", "true",
          "--server.port", str(port), "--server.address", "127.0.0.1", *options], cwd=ROOT,

@@ -133,3 +133,22 @@ def test_the_app_validates_in_a_worker(monkeypatch, tmp_path):
     finally:
         _progress_cache.store.clear()
         p.shutdown()
+
+
+def test_a_worker_importing_the_app_does_not_run_it(monkeypatch):
+    """spawn imports the parent's main script (app.py under Streamlit) as __mp_main__ in
+    every worker: that must define the app, not run it (which would start a pool in the
+    worker, and so on)."""
+    import runpy
+    from pathlib import Path
+
+    import streamlit as st
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a worker ran the app")
+
+    monkeypatch.setattr(st, "set_page_config", refuse)
+    app = Path(__file__).resolve().parents[1] / "app.py"
+    assert callable(runpy.run_path(str(app), run_name="__mp_main__")["main"])
+    with pytest.raises(AssertionError, match="a worker ran the app"):
+        runpy.run_path(str(app), run_name="__main__")
