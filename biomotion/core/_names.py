@@ -142,13 +142,18 @@ def variable_table() -> pd.DataFrame:
     return _table().copy()
 
 
-def _lookup(code: str) -> pd.Series:
-    table = _table()
-    hit = table.index[table["code"] == code]
-    if not len(hit):
+@lru_cache(maxsize=1)
+def _rows() -> dict[str, dict]:
+    # Pages and reports name variables on every rerun: a dict lookup, not a table scan.
+    return {row["code"]: row for row in _table().to_dict("records")}
+
+
+def _lookup(code: str) -> dict:
+    row = _rows().get(code)
+    if row is None:
         raise KeyError(f"unknown variable {code!r}; expected one of biomotion.VARIABLES, "
                        "e.g. 'RightLowerLeg.z'")
-    return table.loc[hit[0]]
+    return row
 
 
 def variable_name(code: str) -> str:
