@@ -28,8 +28,9 @@ Scenarios, all N sessions at once:
 A cold run: remove ``validations/`` from the current cache entry
 (``biomotion cache`` names it) before starting.
 
-Targets (issue 13): slider move p95 <= 250 ms; a validation run <= 5 s for
-each of the N users.
+Targets (issue 24, 20 users): slider move p95 <= 250 ms; validation with the
+shared settings p95 <= 2 s, each with their own seed p95 <= 5 s.  The server CPU
+and peak memory count the server processes and their worker pools.
 
     python benchmarks/bench_classroom.py [--users 20] [--moves 15] [--servers 1] [--json out.json]
 
@@ -58,7 +59,8 @@ from report import emit_json
 ROOT = Path(__file__).resolve().parents[1]
 
 TARGET_SLIDER_P95_MS = 250.0
-TARGET_VALIDATION_S = 5.0
+TARGET_SHARED_VALIDATION_S = 2.0
+TARGET_OWN_VALIDATION_S = 5.0
 
 
 class Session:
@@ -145,13 +147,18 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(options: tuple[str, ...] = ()) -> tuple[subprocess.Popen, str]:
+def start_server(options: tuple[str, ...] = (), workers: int | None = None
+                 ) -> tuple[subprocess.Popen, str]:
+    """A ``streamlit run app.py`` on a free port, with ``workers`` worker processes
+    (``$BIOMOTION_WORKERS``; None: the app's default)."""
     port = _free_port()
-    log = open(f"/tmp/pf/server-{port}.log", "wb") if os.environ.get("BENCH_LOGS") else tempfile.TemporaryFile()
+    log = tempfile.TemporaryFile()
     proc = subprocess.Popen(
         [sys.executable, "-m", "streamlit", "run", "app.py", "--server.headless", "true",
          "--server.port", str(port), "--server.address", "127.0.0.1", *options], cwd=ROOT,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"}, stdout=log, stderr=subprocess.STDOUT)
+        env={**os.environ, "PYTHONUNBUFFERED": "1",
+             **({} if workers is None else {"BIOMOTION_WORKERS": str(workers)})},
+        stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60
     while True:
@@ -193,6 +200,25 @@ def _cpu_seconds(pids: list[int]) -> float:
             continue
         total += int(fields[11]) + int(fields[12])  # utime, stime
     return total / os.sysconf("SC_CLK_TCK")
+
+
+def _peak_rss_mb(pids: list[int]) -> dict[str, float]:
+    """Peak resident memory (MB, VmHWM) of each server process and of its largest worker."""
+    out = {}
+    for k, root in enumerate(pids):
+        peaks = []
+        for pid in _family(root):
+            try:
+                status = Path(f"/proc/{pid}/status").read_text()
+            except FileNotFoundError:
+                continue
+            kb = next((int(line.split()[1]) for line in status.splitlines()
+                       if line.startswith("VmHWM:")), 0)
+            peaks.append((pid == root, kb / 1024))
+        out[f"server_{k}"] = max((m for is_root, m in peaks if is_root), default=float("nan"))
+        out[f"server_{k}_largest_worker"] = max((m for is_root, m in peaks if not is_root),
+                                                default=float("nan"))
+    return out
 
 
 async def classroom(urls: list[str], pids: list[int], users: int, moves: int,
@@ -237,6 +263,7 @@ async def classroom(urls: list[str], pids: list[int], users: int, moves: int,
 
     distinct = await asyncio.gather(*(own(s, k) for k, s in enumerate(sessions)))
     cpu["own"] = _cpu_seconds(pids) if pids else float("nan")
+    memory = _peak_rss_mb(pids) if pids else {}
     await asyncio.gather(*(s.close() for s in sessions))
     return {"users": users, "servers": len(urls), "teacher_first_generator_s": warm,
             "open_generator": _describe(opened), "slider_move": _describe(slider),
@@ -245,7 +272,8 @@ async def classroom(urls: list[str], pids: list[int], users: int, moves: int,
             # Server CPU (all processes) per event: what the load costs, whatever else runs.
             "server_cpu_per_slider_move_ms": 1000 * (cpu["slider"] - cpu["start"]) / len(slider),
             "server_cpu_validation_same_settings_s": cpu["same"] - cpu["slider"],
-            "server_cpu_validation_own_settings_s": cpu["own"] - cpu["same"]}
+            "server_cpu_validation_own_settings_s": cpu["own"] - cpu["same"],
+            "peak_memory_mb": memory}
 
 
 def main(argv=None) -> int:
@@ -258,6 +286,9 @@ def main(argv=None) -> int:
     parser.add_argument("--servers", type=int, default=1,
                         help="start this many server processes; sessions are spread over "
                              "them round robin, as a proxy with sticky sessions would")
+    parser.add_argument("--workers", type=int,
+                        help="worker processes per server (BIOMOTION_WORKERS; default the "
+                             "app's: one per core, at most 4)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--server-option", action="append", default=[], metavar="NAME=VALUE",
                         help="a streamlit option for the servers it starts, e.g. "
@@ -267,7 +298,8 @@ def main(argv=None) -> int:
     procs, urls = [], [args.url] if args.url else []
     try:
         for _ in range(0 if args.url else args.servers):
-            proc, url = start_server(tuple(f"--{o}" for o in args.server_option))
+            proc, url = start_server(tuple(f"--{o}" for o in args.server_option),
+                                     args.workers)
             procs.append(proc)
             urls.append(url)
         result = asyncio.run(classroom(urls, [p.pid for p in procs], args.users, args.moves,
@@ -277,26 +309,31 @@ def main(argv=None) -> int:
             proc.terminate()
             proc.wait(10)
     result.update({"think_s": list(args.think), "cpus": os.cpu_count(),
+                   "workers_per_server": args.workers,
                    "load_average": list(os.getloadavg()),
                    "targets": {"slider_p95_ms": TARGET_SLIDER_P95_MS,
-                               "validation_each_s": TARGET_VALIDATION_S}})
+                               "validation_same_settings_p95_s": TARGET_SHARED_VALIDATION_S,
+                               "validation_own_settings_p95_s": TARGET_OWN_VALIDATION_S}})
     s, v1, v2 = (result[k] for k in ("slider_move", "validation_same_settings",
                                      "validation_own_settings"))
     result["targets_met"] = {
         "slider_p95": s["p95_ms"] <= TARGET_SLIDER_P95_MS,
-        "validation_same_settings": v1["max_ms"] / 1000 <= TARGET_VALIDATION_S,
-        "validation_own_settings": v2["max_ms"] / 1000 <= TARGET_VALIDATION_S}
+        "validation_same_settings": v1["p95_ms"] / 1000 <= TARGET_SHARED_VALIDATION_S,
+        "validation_own_settings": v2["p95_ms"] / 1000 <= TARGET_OWN_VALIDATION_S}
     print(f"{args.users} users on {len(urls)} server(s); load average {os.getloadavg()[0]:.1f}")
     print(f"{'measure':40}{'median':>10}{'p95':>10}{'max':>10}{'target':>12}")
     for key, target in (("open_generator", ""), ("slider_move", "p95<=250ms"),
-                        ("validation_same_settings", "max<=5s"),
-                        ("validation_own_settings", "max<=5s")):
+                        ("validation_same_settings", "p95<=2s"),
+                        ("validation_own_settings", "p95<=5s")):
         r = result[key]
         print(f"{key:40}{r['median_ms']:>8.0f}ms{r['p95_ms']:>8.0f}ms{r['max_ms']:>8.0f}ms"
               f"{target:>12}")
     print(f"server CPU per slider move {result['server_cpu_per_slider_move_ms']:.0f} ms; "
           f"per validation phase {result['server_cpu_validation_same_settings_s']:.1f} s "
           f"(same settings), {result['server_cpu_validation_own_settings_s']:.1f} s (own)")
+    if result["peak_memory_mb"]:
+        print("peak memory (MB): " + ", ".join(f"{k} {v:.0f}"
+                                               for k, v in result["peak_memory_mb"].items()))
     emit_json(result, args.json)
     return 0
 

@@ -179,7 +179,8 @@ class WorkPool:
                 self._executor = self._new_executor()
                 future = self._executor.submit(_run, job.id, job.fn, job.args)
             executor = self._executor
-            future.add_done_callback(lambda f, job=job: self._finished(job, f, executor))
+            future.add_done_callback(lambda f, job=job, executor=executor:
+                                     self._finished(job, f, executor))
 
     def _finished(self, job: Job, future: concurrent.futures.Future, executor) -> None:
         with self._lock:

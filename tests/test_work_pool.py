@@ -3,11 +3,10 @@ round robin between sessions, bounded, with queue position and progress."""
 
 import os
 
+import _pool_jobs as jobs
 import pytest
 
 from biomotion_app._work_pool import ServerBusy, WorkPool, workers_from_environment
-
-import _pool_jobs as jobs
 
 
 @pytest.fixture(scope="module")
