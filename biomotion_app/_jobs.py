@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import warnings
 
+import pandas as pd
+
 import biomotion as bm
 
 
@@ -22,6 +24,17 @@ def parallel_analysis(obs: bm.Observations, n_iter: int, quantile: float, seed: 
     """:func:`biomotion.parallel_analysis` of the cohort's W."""
     return bm.parallel_analysis(obs, n_iter=n_iter, quantile=quantile, random_state=seed,
                                 progress=progress)
+
+
+def parallel_sensitivity(obs: bm.Observations, seed: int, iterations: tuple[int, ...],
+                         quantiles: tuple[float, ...], progress=None) -> pd.DataFrame:
+    """Retained count of parallel analysis for each (iterations, quantile): rows
+    iterations, columns quantiles."""
+    counts = {q: [bm.parallel_analysis(obs, n_iter=n, quantile=q, random_state=seed).n_retained
+                  for n in iterations] for q in quantiles}
+    table = pd.DataFrame(counts, index=pd.Index(iterations, name="iterations"))
+    table.columns.name = "quantile"
+    return table
 
 
 def fold_components(obs: bm.Observations, protocol: str, step4: tuple, progress=None):

@@ -533,12 +533,9 @@ def parallel_sensitivity(src: str, n_samples: int, seed: int,
                          quantiles: tuple[float, ...] = (0.5, 0.9, 0.95, 0.99)) -> pd.DataFrame:
     """Retained count of parallel analysis for each (iterations, quantile): rows
     iterations, columns quantiles."""
-    obs = observations(src, n_samples)[0]
-    counts = {q: [bm.parallel_analysis(obs, n_iter=n, quantile=q, random_state=seed).n_retained
-                  for n in iterations] for q in quantiles}
-    table = pd.DataFrame(counts, index=pd.Index(iterations, name="iterations"))
-    table.columns.name = "quantile"
-    return table
+    return in_worker(("sensitivity", src, n_samples, seed, iterations, quantiles),
+                     _jobs.parallel_sensitivity, observations(src, n_samples)[0], seed,
+                     iterations, quantiles)
 
 
 @st.cache_data(show_spinner="Reading the trial and detecting strides...", max_entries=32)
