@@ -4,10 +4,19 @@ of plain arguments, importable without Streamlit, each taking ``progress=``."""
 from __future__ import annotations
 
 import warnings
+from collections import OrderedDict
 
 import pandas as pd
 
 import biomotion as bm
+from biomotion_app._playback import in_place
+
+#: What :func:`generator_view` returns when this worker does not hold the model yet: the
+#: server sends it with the job again.
+NEED_MODEL = "need-model"
+#: Fitted generators a worker holds, by the app's model key (least recently used dropped).
+_MODELS: OrderedDict = OrderedDict()
+_MODELS_MAX = 8
 
 
 def fit(obs: bm.Observations, preset: str, pa_iterations: int, seed: int, progress=None):
@@ -53,3 +62,38 @@ def validation(obs: bm.Observations, protocol: str, preset: str, params: dict,
     return bm.stored_validate(obs, protocol, preset=preset, generator_params=params,
                               sample_seed=sample_seed, progress=progress,
                               components=components)
+
+
+def runner_view(gen, inputs: dict, style_seed: int | None) -> dict:
+    """What the Generator page shows for ``inputs`` (keywords of ``gen.cycle``) and a
+    sampled individual's seed (None: the average runner): ``cycle`` (its feet locked),
+    ``messages`` (its warnings but the range-of-motion ones, which the page words
+    itself), ``loop`` and ``written`` (:func:`~biomotion_app._playback.in_place` of three
+    cycles at two frames per sample), ``report`` (``bm.contact_report`` of ``written``
+    against the model's own curves) and ``corrections`` (``bm.joint_corrections``)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cycle = gen.cycle(**inputs, style=None if style_seed is None else bm.Style(style_seed))
+    messages = list(dict.fromkeys(str(w.message) for w in caught
+                                  if not issubclass(w.category, bm.RangeOfMotionWarning)))
+    # One solve of the locked feet serves the metrics, the runner and the physics report.
+    loop, written = in_place(cycle, n_cycles=3, frames_per_sample=2)
+    model = cycle.to_motion(n_cycles=3, fps=written.fps, root="model")
+    return {"cycle": cycle, "messages": messages, "loop": loop, "written": written,
+            "report": bm.contact_report(written, model=model),
+            "corrections": bm.joint_corrections(written, model)}
+
+
+def generator_view(model_key: tuple, gen, inputs: dict, style_seed: int | None,
+                   progress=None):
+    """:func:`runner_view` with the model this worker holds under ``model_key``, or with
+    ``gen`` (then held); :data:`NEED_MODEL` when it holds none and ``gen`` is None."""
+    if gen is None:
+        gen = _MODELS.get(model_key)
+        if gen is None:
+            return NEED_MODEL
+    _MODELS[model_key] = gen
+    _MODELS.move_to_end(model_key)
+    while len(_MODELS) > _MODELS_MAX:
+        _MODELS.popitem(last=False)
+    return runner_view(gen, inputs, style_seed)

@@ -33,6 +33,7 @@ from streamlit.runtime.scriptrunner import get_script_run_ctx
 import biomotion as bm
 from biomotion_app import _jobs, _progress_cache, _upload_space, _work_pool
 from biomotion_app._markdown import literal
+from biomotion_app._playback import crowd_loop, in_place, synthesised_motion  # noqa: F401
 from biomotion_app._progress_cache import Progress
 
 DEFAULT_COHORT = "simulated-lab"
@@ -292,6 +293,29 @@ def current_generator():
     return generator(source(), N_SAMPLES, *model_settings())
 
 
+def current_generator_key() -> tuple:
+    """What names :func:`current_generator` (its cache key): the cohort and the settings
+    that change the fit."""
+    preset, pa_iterations, seed = model_settings()
+    return (source(), N_SAMPLES, preset, *settings_used(preset, pa_iterations, seed))
+
+
+def generator_view(gen, inputs: dict, style_seed: int | None) -> dict:
+    """``_jobs.runner_view`` of the model in use, in one of the server's view workers
+    (:func:`view_pool`; shared by every session asking for the same inputs at once), or in
+    this thread when the server has none."""
+    pool = view_pool()
+    if pool is None:
+        return _jobs.runner_view(gen, inputs, style_seed)
+    model = current_generator_key()
+    key = ("view", model, tuple(sorted(inputs.items())), style_seed)
+    out = pool.run(key, _session_id(), _jobs.generator_view, model, None, inputs, style_seed)
+    if isinstance(out, str) and out == _jobs.NEED_MODEL:  # that worker's first use of it
+        out = pool.run((*key, "model"), _session_id(), _jobs.generator_view, model, gen,
+                       inputs, style_seed)
+    return out
+
+
 def step_by_step_settings() -> tuple[tuple[str, int, int], str]:
     """The model settings a page that explains the paper's step 5 (PLS per PC, the gender
     model) shows, and a one-line note when they are not the sidebar's: the model in use,
@@ -347,10 +371,25 @@ def parallel(src: str, n_samples: int, n_iter: int, quantile: float, seed: int,
 
 @st.cache_resource(show_spinner=False)
 def work_pool() -> _work_pool.WorkPool | None:
-    """The server's pool of worker processes (``$BIOMOTION_WORKERS``, default one per core;
-    0: none, work runs in the page's thread)."""
+    """The server's pool of worker processes for computations of seconds to minutes
+    (``$BIOMOTION_WORKERS``, default one per core; 0: none, work runs in the page's
+    thread)."""
     workers = _work_pool.workers_from_environment()
     return _work_pool.WorkPool(workers) if workers else None
+
+
+@st.cache_resource(show_spinner=False)
+def view_pool() -> _work_pool.WorkPool | None:
+    """The server's worker processes for what one rerun computes (a Generator slider move:
+    the locked motion and its physics report, about 30 ms), apart from :func:`work_pool`'s
+    so that a move never waits behind a validation; as many, or none."""
+    workers = _work_pool.workers_from_environment()
+    return _work_pool.WorkPool(workers) if workers else None
+
+
+def _session_id() -> str:
+    ctx = get_script_run_ctx()
+    return ctx.session_id if ctx is not None else ""
 
 
 def in_worker(key: tuple, fn: Callable, *args, progress: Progress | None = None):
@@ -370,8 +409,7 @@ def in_worker(key: tuple, fn: Callable, *args, progress: Progress | None = None)
         elif job.total:
             progress(job.done, job.total)
 
-    ctx = get_script_run_ctx()
-    return pool.run(key, ctx.session_id if ctx is not None else "", fn, *args, update=update)
+    return pool.run(key, _session_id(), fn, *args, update=update)
 
 
 def validation_params(preset: str, pa_iterations: int, seed: int) -> dict:
@@ -759,57 +797,6 @@ def runner_view(key: str) -> dict:
     dot = c2.slider("Dot size (px)", 2, 16, 7, 1, key=f"{key}_dot",
                     help="Point lights, and the skeleton's joints at half size")
     return {"display": display, "dot_size": float(dot)}
-
-
-def in_place(cycle, n_cycles: int = 1, frames_per_sample: int = 1
-             ) -> tuple[bm.Motion, bm.Motion]:
-    """A synthesised cycle as the 3-D runner plays it, and the motion it comes from.
-
-    ``cycle.to_motion`` (as in the BVH: the model's pelvis path, stance feet locked on the floor,
-    ballistic flights) of ``n_cycles`` cycles at ``frames_per_sample`` frames per stride
-    sample; ``n_cycles * frames_per_sample * N`` frames hold exactly ``n_cycles`` cycles, so
-    the first ``frames_per_sample * N`` are one cycle that loops seamlessly.  Returns
-    (that cycle seen as on a treadmill: the steady progression ``speed * t`` taken out, so
-    the runner loops in place and the floor runs back under it; the whole motion).
-    """
-    n = int(frames_per_sample) * cycle.n_samples
-    motion = cycle.to_motion(n_cycles=n_cycles, fps=n / cycle.stride_duration_s)
-    values = motion.values[:n].copy()
-    values[:, 0] -= float(cycle.inputs["speed_m_s"]) * motion.frame_time * np.arange(n)
-    return (bm.Motion(values, motion.frame_time, motion.observed, skeleton=motion.skeleton,
-                      source=motion.source), motion)
-
-
-def synthesised_motion(values: np.ndarray, stride_s: float, height_m: float,
-                       speed_m_s: float, observed: np.ndarray) -> bm.Motion:
-    """A synthesised stride (N, 72) that is not a :class:`biomotion.Cycle` (a PCA
-    reconstruction, a held-out prediction) played as :func:`in_place` plays a cycle; its
-    contact timing is the force plates' at that speed (``Cycle.contact=None``)."""
-    speed = float(speed_m_s) if np.isfinite(speed_m_s) and speed_m_s > 0 else 3.0
-    cycle = bm.Cycle(values=np.asarray(values, float), stride_duration_s=float(stride_s),
-                     inputs={"height_m": float(height_m), "speed_m_s": speed},
-                     observed=np.asarray(observed, bool))
-    return in_place(cycle)[0]
-
-
-def crowd_loop(cycles, window_s: float = 4.0, fps: float = 30.0) -> list[bm.Motion]:
-    """Sampled runners as the crowd view plays them: each in place, the same frames.
-
-    Each runner holds a whole number of its strides in about ``window_s`` (its cadence
-    off by at most half a stride over the window, a few per cent), at the same frame count
-    and frame time, so the crowd loops together without a jump.
-    """
-    n_frames = int(round(window_s * fps))
-    out = []
-    for cycle in cycles:
-        k = max(1, int(round(window_s / cycle.stride_duration_s)))
-        motion = cycle.to_motion(n_cycles=k, fps=n_frames / (k * cycle.stride_duration_s))
-        values = motion.values.copy()
-        values[:, 0] -= float(cycle.inputs["speed_m_s"]) * motion.frame_time \
-            * np.arange(motion.n_frames)
-        out.append(bm.Motion(values, 1.0 / fps, motion.observed, skeleton=motion.skeleton,
-                             source=motion.source))
-    return out
 
 
 @st.cache_data(show_spinner="Drawing the crowd...", max_entries=16)

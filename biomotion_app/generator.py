@@ -185,9 +185,8 @@ def physics_table(report: pd.DataFrame) -> pd.DataFrame:
     }).reset_index(drop=True)
 
 
-def corrections_table(written: bm.Motion, model: bm.Motion) -> pd.DataFrame:
+def corrections_table(table: pd.DataFrame) -> pd.DataFrame:
     """``bm.joint_corrections`` of the legs' hip, knee and ankle angles, readable."""
-    table = bm.joint_corrections(written, model)
     table = table[~table["variable"].str.contains("Toe")]
     return pd.DataFrame({"angle": table["name"], "RMS change (deg)": table["rms_deg"],
                          "largest change (deg)": table["max_deg"]}).reset_index(drop=True)
@@ -263,14 +262,14 @@ def runner(src: str, gen) -> None:
     with controls:
         kwargs = inputs(src, gen)
         style = who(gen)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            cycle = gen.cycle(age=kwargs.get("age"), sex=kwargs["sex"],
-                              height_m=kwargs["height_m"], speed_m_s=kwargs["speed_m_s"],
-                              weight_kg=kwargs.get("weight_kg"), bmi=kwargs.get("bmi"),
-                              style=style)
-        shown = [w for w in caught if not issubclass(w.category, bm.RangeOfMotionWarning)]
-        for message in dict.fromkeys(str(w.message) for w in shown):
+        shown = sh.generator_view(gen, {"age": kwargs.get("age"), "sex": kwargs["sex"],
+                                        "height_m": kwargs["height_m"],
+                                        "speed_m_s": kwargs["speed_m_s"],
+                                        "weight_kg": kwargs.get("weight_kg"),
+                                        "bmi": kwargs.get("bmi")},
+                                  None if style is None else style.seed)
+        cycle = shown["cycle"]
+        for message in shown["messages"]:
             st.warning(literal(message))
         downloads(cycle)
     with view:
@@ -292,15 +291,12 @@ def runner(src: str, gen) -> None:
         st.caption(contact_text(cycle))
         (st.warning if cycle.rom_scale < 1 else st.caption)(rom_text(cycle))
         view_kw = sh.runner_view("gen")
-        # One solve of the locked feet serves the metrics above, the runner (its first
-        # cycle) and the physics report (all three): a slider move pays for it once.
-        loop, written = sh.in_place(cycle, n_cycles=3, frames_per_sample=2)
-        fig = bm.fig_skeleton_animation(loop, height_m=cycle.inputs["height_m"],
+        fig = bm.fig_skeleton_animation(shown["loop"], height_m=cycle.inputs["height_m"],
                                         figure_height=680, **view_kw)
         sh.show_figure(fig, "runner", "gen_runner", png=False)
         st.caption(f"One cycle at the predicted cadence ({1000 * stride:.0f} ms). "
                    f"{sh.RUNNER_CAPTION}")
-        physics_section(cycle, written)
+        physics_section(cycle, shown)
         crowd_section(src, kwargs, cycle)
         variables = st.multiselect("Curves", bm.VARIABLES, default=CURVES, key="gen_curves",
                                    format_func=sh.variable_option)
@@ -313,7 +309,7 @@ def runner(src: str, gen) -> None:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")  # the same warnings as above
                     asked = {k: [cycle.inputs[k]] for k in ("age", "sex", "height_m",
-                                                             "weight_kg", "speed_m_s")}
+                                                              "weight_kg", "speed_m_s")}
                     others["as predicted, before the range-of-motion limit"] = \
                         gen.predict(asked)[0]
             band = None if cycle.band is None else (cycle.lower, cycle.upper)
@@ -409,13 +405,13 @@ def band_section(src: str, cycle) -> None:
                        "the Validation page then shows it at once)")
 
 
-def physics_section(cycle, written: bm.Motion) -> None:
+def physics_section(cycle, view: dict) -> None:
     """``bm.contact_report`` of three cycles of the motion the BVH holds, and what holding
-    its feet cost (``bm.joint_corrections`` against the model's own curves)."""
+    its feet cost (``bm.joint_corrections`` against the model's own curves), from
+    :func:`biomotion_app._jobs.runner_view`."""
     st.subheader("Does the file obey the ground?")
-    n_cycles = 3
-    model = cycle.to_motion(n_cycles=n_cycles, fps=written.fps, root="model")
-    report = physics_table(bm.contact_report(written, model=model))
+    written, n_cycles = view["written"], 3
+    report = physics_table(view["report"])
     played = written.n_frames * written.frame_time / n_cycles
     st.markdown(physics_text(report, cycle, played, written.frame_time))
     st.caption(f"`bm.contact_report` on three cycles of `cycle.to_motion` at {written.fps:.0f} "
@@ -429,7 +425,7 @@ def physics_section(cycle, written: bm.Motion) -> None:
     st.caption("How far the file's leg angles are from the model's curves over the three "
                "cycles (`bm.joint_corrections`; the toes also bend, as real toes do, where "
                "the rigid foot would point them into the floor):")
-    sh.show_table(corrections_table(written, model).round(2), "runner_corrections",
+    sh.show_table(corrections_table(view["corrections"]).round(2), "runner_corrections",
                   "gen_corrections")
 
 
