@@ -4,6 +4,8 @@ round robin between sessions, bounded, with queue position and progress."""
 import os
 
 import _pool_jobs as jobs
+import numpy as np
+import pandas as pd
 import pytest
 
 from biomotion_app._work_pool import ServerBusy, WorkPool, workers_from_environment
@@ -151,3 +153,50 @@ def test_a_worker_importing_the_app_does_not_run_it(monkeypatch):
     assert callable(runpy.run_path(str(app), run_name="__mp_main__")["main"])
     with pytest.raises(AssertionError, match="a worker ran the app"):
         runpy.run_path(str(app), run_name="__main__")
+
+
+@pytest.fixture(scope="module")
+def lab_generator():
+    import biomotion as bm
+
+    obs = bm.load_observations("simulated-lab")[0]
+    return bm.BioMotionGenerator.from_preset("paper", pa_iterations=100).fit(obs)
+
+
+INPUTS = {"age": 30.0, "sex": "F", "height_m": 1.68, "speed_m_s": 3.6, "weight_kg": 60.0,
+          "bmi": None}
+
+
+def test_a_worker_asks_for_the_model_once(lab_generator):
+    from biomotion_app import _jobs
+
+    key = ("test-model",)
+    _jobs._MODELS.pop(key, None)
+    assert _jobs.generator_view(key, None, INPUTS, None) == _jobs.NEED_MODEL
+    first = _jobs.generator_view(key, lab_generator, INPUTS, None)
+    again = _jobs.generator_view(key, None, INPUTS, None)  # held now
+    np.testing.assert_array_equal(again["written"].values, first["written"].values)
+    assert set(first) == {"cycle", "messages", "loop", "written", "report", "corrections"}
+    assert (first["report"]["kind"] == "stance").sum() >= 5  # complete stances of 3 cycles
+    _jobs._MODELS.pop(key, None)
+
+
+def test_the_generator_page_view_from_a_worker_is_the_one_made_here(monkeypatch,
+                                                                    lab_generator):
+    """A slider move's motion computed in a view worker (the model sent once) equals the
+    one computed in the page's thread, the individual's seed included."""
+    from biomotion_app import _shared as sh
+
+    here = sh.generator_view(lab_generator, INPUTS, 7)  # no pool in the tests
+    p = WorkPool(workers=1)
+    try:
+        monkeypatch.setattr(sh, "view_pool", lambda: p)
+        monkeypatch.setattr(sh, "current_generator_key", lambda: ("lab", "paper", 100, 0))
+        for _ in range(2):  # the first sends the model, the second finds it held
+            there = sh.generator_view(lab_generator, INPUTS, 7)
+            np.testing.assert_allclose(there["written"].values, here["written"].values,
+                                       rtol=0, atol=1e-12)
+            assert there["cycle"].style.seed == 7
+            pd.testing.assert_frame_equal(there["report"], here["report"])
+    finally:
+        p.shutdown()
