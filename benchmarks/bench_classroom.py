@@ -238,17 +238,25 @@ async def classroom(urls: list[str], pids: list[int], users: int, moves: int,
     opened = await asyncio.gather(*(s.rerun(page="generator") for s in sessions))
     cpu = {"start": _cpu_seconds(pids) if pids else float("nan")}
 
+    # Each move a value drawn on the slider's grid (speed 2.5-5.5 m/s by 0.05, height
+    # 1.55-1.95 m by 0.01), so that students rarely ask for the same motion at once: the
+    # server shares a motion asked for by several sessions while it is computed.
+    asked = set()
+
     async def student(s: Session, k: int) -> list[float]:
-        times = []
-        labels = ["Speed (m/s)", "Height (m)"]
+        times, now = [], {"Speed (m/s)": 3.0, "Height (m)": 1.75}
         for i in range(moves):
             await asyncio.sleep(rng.uniform(*think))
-            label = labels[i % 2]
-            value = (2.5 + 0.05 * ((k + i) % 40)) if label.startswith("Speed") \
-                else (1.60 + 0.01 * ((k + i) % 30))
-            wid, _, fragment = s.widgets[label]
-            times.append(await s.rerun(widgets={label: value}, fragment=fragment))
+            label = "Speed (m/s)" if i % 2 == 0 else "Height (m)"
+            now[label] = (round(2.5 + 0.05 * rng.randrange(61), 2) if i % 2 == 0
+                          else round(1.55 + 0.01 * rng.randrange(41), 2))
+            repeats.append(tuple(now.values()) in asked)
+            asked.add(tuple(now.values()))
+            _, _, fragment = s.widgets[label]
+            times.append(await s.rerun(widgets={label: now[label]}, fragment=fragment))
         return times
+
+    repeats = []
 
     moved = await asyncio.gather(*(student(s, k) for k, s in enumerate(sessions)))
     slider = [t for times in moved for t in times]
@@ -271,6 +279,7 @@ async def classroom(urls: list[str], pids: list[int], users: int, moves: int,
             "validation_own_settings": _describe(distinct),
             # Server CPU (all processes) per event: what the load costs, whatever else runs.
             "server_cpu_per_slider_move_ms": 1000 * (cpu["slider"] - cpu["start"]) / len(slider),
+            "slider_moves_repeating_an_earlier_motion": float(np.mean(repeats)),
             "server_cpu_validation_same_settings_s": cpu["same"] - cpu["slider"],
             "server_cpu_validation_own_settings_s": cpu["own"] - cpu["same"],
             "peak_memory_mb": memory}
@@ -328,7 +337,9 @@ def main(argv=None) -> int:
         r = result[key]
         print(f"{key:40}{r['median_ms']:>8.0f}ms{r['p95_ms']:>8.0f}ms{r['max_ms']:>8.0f}ms"
               f"{target:>12}")
-    print(f"server CPU per slider move {result['server_cpu_per_slider_move_ms']:.0f} ms; "
+    print(f"server CPU per slider move {result['server_cpu_per_slider_move_ms']:.0f} ms "
+          f"({100 * result['slider_moves_repeating_an_earlier_motion']:.0f} % of the moves "
+          "asked for a motion asked for before); "
           f"per validation phase {result['server_cpu_validation_same_settings_s']:.1f} s "
           f"(same settings), {result['server_cpu_validation_own_settings_s']:.1f} s (own)")
     if result["peak_memory_mb"]:

@@ -382,9 +382,10 @@ def work_pool() -> _work_pool.WorkPool | None:
 def view_pool() -> _work_pool.WorkPool | None:
     """The server's worker processes for what one rerun computes (a Generator slider move:
     the locked motion and its physics report, about 30 ms), apart from :func:`work_pool`'s
-    so that a move never waits behind a validation; as many, or none."""
+    so that a move never waits behind a validation; as many, or none.  It keeps no
+    finished moves: the page's own rerun is what asks again."""
     workers = _work_pool.workers_from_environment()
-    return _work_pool.WorkPool(workers) if workers else None
+    return _work_pool.WorkPool(workers, keep=0) if workers else None
 
 
 def _session_id() -> str:

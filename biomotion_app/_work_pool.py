@@ -7,7 +7,9 @@ of them queue behind one another on one core.  Here such work runs in worker pro
 (:class:`concurrent.futures.ProcessPoolExecutor`, started with ``spawn``: no fork of a
 threaded server), at most ``workers`` jobs at a time:
 
-- **shared by key**: a job asked for while the same key is waiting or running joins it;
+- **shared by key**: a job asked for while the same key is waiting or running joins it,
+  and one asked for again soon after it finished gets its result (the session that
+  asked may have left the page while it ran: :data:`KEEP_S`);
 - **fair**: waiting jobs start round robin between sessions, so a session that asked for
   several runs does not make another wait for all of them;
 - **bounded**: at most ``max_waiting`` jobs wait in all and ``max_per_session`` per session;
@@ -40,6 +42,8 @@ from biomotion.core import LIMITS
 DEFAULT_WORKERS = min(4, os.cpu_count() or 1)
 #: How often (s) a waiting caller looks at its job and a worker reports progress.
 TICK_S = 0.2
+#: Finished jobs kept for a caller that comes back (s, and at most this many).
+KEEP_S, KEEP_JOBS = 300.0, 8
 
 
 class ServerBusy(RuntimeError):
@@ -99,20 +103,25 @@ class WorkPool:
         :class:`ServerBusy` (default ``bm.LIMITS["jobs_waiting"]``).
     max_per_session : int
         Jobs one session may have waiting or running (``bm.LIMITS["jobs_per_session"]``).
+    keep : int
+        Finished jobs kept for :data:`KEEP_S` for a caller that asks again (0: none).
     """
 
     def __init__(self, workers: int = DEFAULT_WORKERS,
                  max_waiting: int = int(LIMITS["jobs_waiting"][1]),
-                 max_per_session: int = int(LIMITS["jobs_per_session"][1])):
+                 max_per_session: int = int(LIMITS["jobs_per_session"][1]),
+                 keep: int = KEEP_JOBS):
         if workers < 1:
             raise ValueError(f"workers={workers}; expected at least 1")
         self.workers, self.max_waiting, self.max_per_session = workers, max_waiting, \
             max_per_session
+        self.keep = keep
         # Reentrant: a job that is done already runs its callback inside _dispatch.
         self._lock = threading.RLock()
         self._jobs: dict[Hashable, Job] = {}          # waiting or running, by key
         self._by_id: dict[int, Job] = {}
         self._waiting: OrderedDict[str, deque[Job]] = OrderedDict()  # session -> its queue
+        self._finished_jobs: OrderedDict[Hashable, tuple[float, Job]] = OrderedDict()
         self._running = 0
         self._closed = False
         self._ids = itertools.count(1)
@@ -140,7 +149,7 @@ class WorkPool:
         """The job of ``key``: the one waiting or running, else ``fn(*args)`` queued for
         ``session``.  ``fn`` must be importable by the workers and take ``progress=``."""
         with self._lock:
-            job = self._jobs.get(key)
+            job = self._jobs.get(key) or self._kept(key)
             if job is not None:
                 return job
             waiting = sum(len(q) for q in self._waiting.values())
@@ -156,6 +165,14 @@ class WorkPool:
             self._waiting.setdefault(session, deque()).append(job)
             self._dispatch()
         return job
+
+    def _kept(self, key: Hashable) -> Job | None:
+        """The finished job of ``key`` if it finished within :data:`KEEP_S` and succeeded."""
+        now = time.monotonic()
+        while self._finished_jobs and now - next(iter(self._finished_jobs.values()))[0] > KEEP_S:
+            self._finished_jobs.popitem(last=False)
+        kept = self._finished_jobs.get(key)
+        return kept[1] if kept is not None else None
 
     def _order(self) -> list[Job]:
         """Waiting jobs in the order they will start: round robin over sessions, from the
@@ -196,6 +213,10 @@ class WorkPool:
                                      "server may be short of memory); please try again")
             if error is None:
                 job.result.set_result(future.result())
+                self._finished_jobs[job.key] = (time.monotonic(), job)
+                self._finished_jobs.move_to_end(job.key)
+                while len(self._finished_jobs) > self.keep:
+                    self._finished_jobs.popitem(last=False)
             else:
                 job.result.set_exception(error)
             self._dispatch()

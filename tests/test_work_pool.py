@@ -27,9 +27,29 @@ def test_same_key_is_one_job(pool):
     b = pool.submit("same", "s2", jobs.started, 0.5)
     assert a is b
     assert pool.wait(a) == pool.wait(b)
-    # Once done, the key runs again (results are kept by the caller's cache, not here).
-    c = pool.submit("same", "s1", jobs.started, 0.0)
-    assert c is not a and pool.wait(c) > pool.wait(a)
+    # Asked for again once done: its result (the asker may have left while it ran).
+    assert pool.submit("same", "s3", jobs.started, 0.5) is a
+
+
+def test_finished_jobs_are_kept_a_while(monkeypatch):
+    import biomotion_app._work_pool as wp
+
+    p = WorkPool(workers=1)
+    try:
+        first = p.run("kept", "s1", jobs.started, 0.0)
+        assert p.run("kept", "s2", jobs.started, 0.0) == first
+        for i in range(wp.KEEP_JOBS):  # pushed out by newer ones
+            p.run(f"other{i}", "s1", jobs.started, 0.0)
+        assert p.run("kept", "s1", jobs.started, 0.0) > first
+        monkeypatch.setattr(wp, "KEEP_S", 0.0)  # and after KEEP_S
+        again = p.run("other7", "s1", jobs.started, 0.0)
+        assert p.run("other7", "s1", jobs.started, 0.0) > again
+        with pytest.raises(ValueError, match="not kept"):  # failures are not kept
+            p.run("bad", "s1", jobs.failing, "not kept")
+        with pytest.raises(ValueError, match="asked again"):
+            p.run("bad", "s1", jobs.failing, "asked again")
+    finally:
+        p.shutdown()
 
 
 def test_round_robin_between_sessions(pool):
