@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -45,9 +46,10 @@ def _describe(values) -> dict[str, float]:
     v = v[np.isfinite(v)]
     if v.size == 0:
         return {"n": 0, "mean": np.nan, "sd": np.nan, "p5": np.nan, "p95": np.nan}
+    p5, p95 = np.percentile(v, [5, 95])
     return {"n": int(v.size), "mean": float(v.mean()),
             "sd": float(v.std(ddof=1)) if v.size > 1 else np.nan,
-            "p5": float(np.percentile(v, 5)), "p95": float(np.percentile(v, 95))}
+            "p5": float(p5), "p95": float(p95)}
 
 
 def _excluded_text(excluded: dict) -> str:
@@ -215,7 +217,7 @@ class ValidationResults:
             raise ValueError(f"metric {metric!r}; expected an error metric of stats() "
                              "(rmse_... or sem_...: lower is better)")
         frame = self.per_observation if spec[0] == "obs" else self.per_curve
-        parts = {m: frame.loc[self._values(m, *spec).index] for m in self.models}
+        parts = {m: frame.iloc[self._positions[spec[0], spec[2]][m]] for m in self.models}
         by_runner = {m: p.groupby("subject", sort=False)[spec[1]] for m, p in parts.items()}
         sums = pd.DataFrame({m: g.sum() for m, g in by_runner.items()})
         counts = pd.DataFrame({m: g.count() for m, g in by_runner.items()})
@@ -227,21 +229,34 @@ class ValidationResults:
 
     def _values(self, model: str, table: str, column: str, subset: str | None) -> pd.Series:
         df = self.per_observation if table == "obs" else self.per_curve
-        rows = df["model"] == model
         if column not in df:
             return pd.Series(dtype=float)
-        if subset in ("angle", "translation"):
-            rows &= df["kind"] == subset
-        elif subset == "moving":
-            rows &= (df["kind"] == "angle") & df["moving"]
-        elif subset == "flat":
-            rows &= (df["kind"] == "angle") & ~df["moving"]
-        elif subset is not None and subset.startswith("group:"):
-            rows &= (df["kind"] == "angle") & df["moving"] & (df["group"] == subset[6:])
-        return df.loc[rows, column]
+        return df[column].iloc[self._positions[table, subset][model]]
+
+    @cached_property
+    def _positions(self) -> dict[tuple[str, str | None], dict[str, np.ndarray]]:
+        """{(table, subset): {model: row positions, ascending}} of every selection of
+        ``_METRICS`` (which :meth:`histogram` and :meth:`comparisons` use too), found once
+        per results object: comparing the string columns of the per-curve table (some
+        60,000 rows) takes milliseconds each time, and every figure needs a selection."""
+        out = {}
+        for table in ("obs", "curve"):
+            df = self.per_observation if table == "obs" else self.per_curve
+            by_model = df.groupby("model", sort=False, observed=True).indices
+            empty = np.zeros(0, dtype=np.intp)
+            for subset in {subset for _, _, t, _, subset in _METRICS if t == table}:
+                rows = _subset_rows(df, subset)
+                out[table, subset] = {m: by_model[m][rows[by_model[m]]] if m in by_model
+                                      else empty for m in self.models}
+        return out
 
     def stats(self) -> pd.DataFrame:
         """Tidy summary: one row per (metric, model) with n, mean, sd, p5, p95."""
+        return self._stats.copy()
+
+    @cached_property
+    def _stats(self) -> pd.DataFrame:
+        # Computed once per results object; stats() hands out copies of it.
         rows = []
         for key, _, table, column, subset in _METRICS:
             for model in self.models:
@@ -470,6 +485,24 @@ class ValidationResults:
     def to_json(self, detail: bool = False, indent: int | None = 2) -> str:
         """:meth:`to_dict` as a JSON string (NaN written as null)."""
         return json.dumps(self.to_dict(detail), indent=indent)
+
+
+def _subset_rows(df: pd.DataFrame, subset: str | None) -> np.ndarray:
+    """Boolean row mask of a subset of ``_METRICS`` (None: every row)."""
+    if subset is None:
+        return np.ones(len(df), dtype=bool)
+    kind = (df["kind"] == ("translation" if subset == "translation" else "angle")).to_numpy(bool)
+    if subset in ("angle", "translation"):
+        return kind
+    moving = df["moving"].to_numpy(bool)
+    if subset == "moving":
+        return kind & moving
+    if subset == "flat":
+        return kind & ~moving
+    if subset.startswith("group:"):
+        return kind & moving & (df["group"] == subset[6:]).to_numpy(bool)
+    raise ValueError(f"subset {subset!r}; expected None, angle, translation, moving, flat "
+                     "or group:<name>")
 
 
 def _short_list(names, limit: int = 6) -> str:
