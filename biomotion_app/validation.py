@@ -11,28 +11,16 @@ are the library's (``bm.BASELINES``), scored in every run on the same folds.
 
 from __future__ import annotations
 
-import numpy as np
-import pandas as pd
 import streamlit as st
 
 import biomotion as bm
 from biomotion_app import _shared as sh
 from biomotion_app._progress_cache import progress_bar
+from biomotion_app._validation_content import generator_label, page_content, played_prediction
 
 PROTOCOLS = {"loso": "Leave one runner out (all of a runner's trials): the headline",
              "loo": "Leave one observation out (the paper)"}
 CURVES = ["RightUpperLeg.z", "RightLowerLeg.z", "RightFoot.z", "Pelvis.ty"]
-#: (metric of ``sh.VALIDATION_METRICS``, column heading) of the table of every model: RMSE,
-#: the accuracy figure, first; the paper's SEM and ICCs beside it.
-HEADLINE = (("rmse_per_curve_deg", "RMSE per curve (deg)"),
-            ("sem_per_curve_deg", "SEM per curve (deg, the paper's Fig. 5)"),
-            ("icc_per_curve", "ICC per curve"),
-            ("icc_per_observation", "ICC per observation (Fig. 4, all angles)"))
-#: (column of ``report["groups"]``, heading) of the table per joint group.
-GROUP_METRICS = (("rmse", "RMSE"), ("sem", "SEM"), ("icc", "ICC"))
-FLAT = (("sem_per_curve_deg_flat", "SEM, flat curves (deg)"),
-        ("rmse_per_curve_deg_flat", "RMSE, flat curves (deg)"),
-        ("sem_per_curve_deg_all", "SEM, all angles (deg)"))
 #: Why a preset is validated only on request, by protocol (presets not listed get a
 #: general note).
 SLOW = {"matched": "its parallel-analysis null is simulated from the data, so every fold "
@@ -75,10 +63,6 @@ def refusal(preset: str, protocol: str, obs, cohort: str) -> str:
             "--compare`")
 
 
-def generator_label(preset: str) -> str:
-    return f"generator, {preset} preset"
-
-
 def instant_presets(protocol: str) -> list[str]:
     """The presets validated at once under ``protocol``: the sidebar's, but those slow
     under it (``SLOW_UNDER``)."""
@@ -93,182 +77,6 @@ def on_request_presets(protocol: str) -> list[str]:
 
 def slow_reason(preset: str, protocol: str) -> str:
     return SLOW_UNDER.get(protocol, {}).get(preset) or SLOW.get(preset, "it may take minutes")
-
-
-def model_rows(reports: dict[str, dict]) -> list[tuple[str, str, str]]:
-    """(row label, preset of the run that scored it, model name in that run) of each row:
-    every preset's generator, then the baselines of the first run (every run scores them
-    on the same folds)."""
-    first = next(iter(reports))
-    return ([(generator_label(p), p, "generator") for p in reports]
-            + [(bm.VALIDATION_MODELS[b], first, b) for b in bm.BASELINES])
-
-
-def headline_table(reports: dict[str, dict]) -> pd.DataFrame:
-    """Every model beside every baseline: the mean RMSE, SEM and ICC per moving curve and
-    the paper's ICC per observation (``res.table``), one row per model."""
-    rows = []
-    for label, preset, model in model_rows(reports):
-        tables = reports[preset]["tables"]
-        rows.append({"model": label, **{head: tables[metric].loc[model, "mean"]
-                                        for metric, head in HEADLINE}})
-    return pd.DataFrame(rows)
-
-
-def comparison_table(reports: dict[str, dict]) -> pd.DataFrame:
-    """Each preset's generator against each baseline (``res.comparisons()``): the RMSE
-    ratio, its 95 % interval over runners, the runners on which it is lower, the sign test
-    and Wilcoxon p, and the verdict (``better`` only where the interval excludes 1)."""
-    rows = []
-    for preset, report in reports.items():
-        table = report["comparisons"]
-        for r in table[table["model"] == "generator"].itertuples():
-            rows.append({"model": generator_label(preset),
-                         "against": bm.VALIDATION_MODELS.get(r.reference, r.reference),
-                         "RMSE ratio": r.ratio, "95 % interval, low": r.ci_low,
-                         "95 % interval, high": r.ci_high,
-                         "runners lower": f"{r.n_better} of {r.n_runners}",
-                         "sign test p": r.sign_p, "Wilcoxon p": r.wilcoxon_p,
-                         "verdict": r.verdict})
-    return pd.DataFrame(rows)
-
-
-def comparison_text(table: pd.DataFrame) -> str:
-    """One sentence per model: which baselines it is better than, worse than, and
-    indistinguishable from (by the interval over runners)."""
-    parts = []
-    for model, part in table.groupby("model", sort=False):
-        said = {v: [a.removeprefix("baseline: ") for a in part.loc[part["verdict"] == v,
-                                                                   "against"]]
-                for v in ("better", "indistinguishable", "worse")}
-        words = [f"{what} {', '.join(names)}" for what, names in
-                 (("better than", said["better"]), ("worse than", said["worse"]),
-                  ("indistinguishable from", said["indistinguishable"])) if names]
-        parts.append(f"**{model}**: " + "; ".join(words))
-    return ("By RMSE on the held-out runners, with the interval over runners: "
-            + ". ".join(parts) + ".")
-
-
-def group_table(reports: dict[str, dict]) -> pd.DataFrame:
-    """Mean SEM, ICC and RMSE per moving curve of each joint group (``bm.JOINT_GROUPS``),
-    one row per model; a group the cohort does not measure is left empty."""
-    rows = []
-    for label, preset, model in model_rows(reports):
-        groups = reports[preset]["groups"]
-        mine = groups[groups["model"] == model].set_index("group")
-        row = {"model": label}
-        for column, head in GROUP_METRICS:
-            unit = "" if column == "icc" else " (deg)"
-            row.update({f"{head} {g}{unit}": mine[column].get(g, np.nan)
-                        for g in bm.JOINT_GROUPS})
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
-def coverage_table(reports: dict[str, dict]) -> pd.DataFrame:
-    """Share (%) of the held-out runners' measured samples (pointwise band) or whole curves
-    (whole-curve band) inside each model's 90 % bands (``res.band_coverage``), over the
-    moving angles with its 95 % interval over runners and the runners' range, then by
-    joint group; one row per model with bands and kind (none for the PLS presets)."""
-    rows = []
-    for preset, report in reports.items():
-        cov = report["coverage"]
-        cov = cov[cov["model"] == "generator"]
-        for kind, part in cov.groupby("kind", sort=False):
-            by = part.set_index("group")
-            moving = by.loc["moving"]
-            rows.append({"model": generator_label(preset), "band": kind,
-                         "moving": 100 * moving["coverage"],
-                         "95 % interval, low": 100 * moving["ci_low"],
-                         "95 % interval, high": 100 * moving["ci_high"],
-                         "runners, min": 100 * moving["runner_min"],
-                         "runners, max": 100 * moving["runner_max"],
-                         **{g: 100 * by["coverage"].get(g, np.nan)
-                            for g in ("all", *bm.JOINT_GROUPS)}})
-    return pd.DataFrame(rows)
-
-
-def observation_icc_text(reports: dict[str, dict]) -> str:
-    """What the paper's ICC per observation can and cannot tell apart, read from this run."""
-    first = next(iter(reports.values()))["tables"]["icc_per_observation"]["mean"]
-    models = [f"{p} {r['tables']['icc_per_observation'].loc['generator', 'mean']:.3f}"
-              for p, r in reports.items()]
-    return ("**The paper's ICC per observation** (Fig. 4: one ICC over all of an "
-            f"observation's angles) is {', '.join(models)} here, and "
-            f"**{first['mean_cycle']:.3f} for the mean cycle**, the same curve for everybody. "
-            "It can tell a prediction from noise; it cannot tell a model from the mean cycle, "
-            "because the large differences between the joints' mean levels (knee near -40 "
-            "deg, wrist near 0) make it high for any curve of the right shape. Compare models "
-            "by RMSE per curve against the baselines, with the intervals over runners, under "
-            "leave-one-runner-out.")
-
-
-def duration_table(durations: dict[str, pd.DataFrame]) -> pd.DataFrame:
-    """Stride-duration accuracy on the held-out trials: every preset's generator, then
-    the duration baselines (``bm.DURATION_MODELS``); empty without measured durations."""
-    rows = []
-    first = next(iter(durations.values()))
-    for preset, table in durations.items():
-        rows += [{"model": generator_label(preset), **r} for r in
-                 table[table["model"] == "generator"].drop(columns="model").to_dict("records")]
-    for model, label in bm.DURATION_MODELS.items():
-        if model != "generator":
-            rows += [{"model": label, **r} for r in
-                     first[first["model"] == model].drop(columns="model").to_dict("records")]
-    return pd.DataFrame(rows, columns=["model", "n", "r2", "rmse_ms", "mae_ms"])
-
-
-def flat_table(reports: dict[str, dict]) -> pd.DataFrame:
-    """The flat curves' SEM and RMSE (and the SEM over all angles), one row per model."""
-    rows = []
-    for label, preset, model in model_rows(reports):
-        means = reports[preset]["stats"].set_index(["metric", "model"])["mean"]
-        rows.append({"model": label, **{head: means.get((key, model), np.nan)
-                                        for key, head in FLAT}})
-    return pd.DataFrame(rows)
-
-
-def flat_text(res) -> str:
-    """How many curves are the headline, and which are kept apart (by name)."""
-    angles = res.per_curve.loc[(res.per_curve["model"] == "generator")
-                               & (res.per_curve["kind"] == "angle"), "variable"].nunique()
-    flat = [bm.variable_name(v).lower() for v in res.flat_variables]
-    text = (f"**{angles - len(flat)} of the {angles} scored angles move** (SD >= "
-            f"{res.moving_sd_deg:g} deg across the cohort): the table is over them.")
-    if flat:
-        text += (f" The **{len(flat)} nearly flat curves** are kept apart, below: an error on a "
-                 "curve that hardly moves still gets a small SEM, which would pull the "
-                 f"headline down ({', '.join(flat[:5])}{', ...' if len(flat) > 5 else ''}).")
-    return text
-
-
-def duration_text(table: pd.DataFrame) -> str:
-    """One sentence: each generator's stride duration beside the speed-only model."""
-    if table.empty:
-        return ("Stride duration is not scored: this cohort has no measured stride durations "
-                "(the generator takes its cadence from the Hamner & Delp calibration).")
-    base = table[table["model"] == bm.DURATION_MODELS["speed_only"]].iloc[0]
-    parts = [f"{row.model}: R² {row.r2:.2f}, RMSE {row.rmse_ms:.0f} ms"
-             for row in table[table["model"] != base["model"]].itertuples()]
-    best = table.loc[table["rmse_ms"].idxmin(), "model"]
-    return ("Predicted stride duration of the held-out trials: " + "; ".join(parts)
-            + f"; the speed-only model: R² {base['r2']:.2f}, RMSE {base['rmse_ms']:.0f} ms. "
-            + ("Here the speed-only model is the most accurate: the other inputs do not help "
-               "predict the held-out durations."
-               if best == base["model"] else f"Most accurate: {best}."))
-
-
-def icc_comparison(stats: pd.DataFrame) -> str:
-    """One sentence: the mean cycle's ICC beside the model's, read from this run."""
-    stats = stats.set_index(["metric", "model"])
-    icc = {m: stats.loc[("icc_per_observation", m), "mean"] for m in ("generator", "mean_cycle")}
-    rmse = {m: stats.loc[("rmse_per_curve_deg", m), "mean"] for m in ("generator", "mean_cycle")}
-    return (f"The **mean cycle** (the same curve for everybody, no model at all) scores a mean "
-            f"ICC of **{icc['mean_cycle']:.3f}** on the same folds, against "
-            f"**{icc['generator']:.3f}** for the model: an ICC over a whole observation is "
-            "dominated by the shape every runner shares, so it can hardly tell the two apart. "
-            f"The RMSE over the moving curves separates them better ({rmse['generator']:.2f} deg "
-            f"for the model, {rmse['mean_cycle']:.2f} deg for the mean cycle).")
 
 
 STORED = "val_stored"  # session key: presets whose shown run was stored, not computed now
@@ -297,10 +105,12 @@ def stored_text(stored: dict[str, bool], preset_pcs: bool) -> str:
             f"(`biomotion cache --warm`), not recomputed for you.{why}")
 
 
-def comparison_section(reports: dict[str, dict], res, buttons=lambda: None) -> None:
+def comparison_section(content: dict, buttons=lambda: None) -> None:
+    """Every model beside every baseline, the comparisons, joint groups, bands and stride
+    duration, drawn from the runs' :func:`_validation_content.page_content`."""
     st.subheader("Every model beside every baseline, on the same folds")
-    st.markdown(flat_text(res))
-    sh.show_table(headline_table(reports).round(3), "validation_headline", "val_headline")
+    st.markdown(content["flat_text"])
+    sh.show_table(content["headline"], "validation_headline", "val_headline")
     st.caption("Means over the held-out observations' moving angle curves (RMSE, SEM and ICC "
                "per curve) and over the observations (ICC per observation, all angles, the "
                "paper's Fig. 4). RMSE is the accuracy figure; the SEM is the paper's (the "
@@ -309,31 +119,29 @@ def comparison_section(reports: dict[str, dict], res, buttons=lambda: None) -> N
                "cycle; least squares on speed, on speed and its square (also on symmetrised "
                "strides); the nearest speeds; a ridge on every input; and the unpenalised "
                "fit on every input. Lower is better for RMSE and SEM, higher for ICC.")
-    comparisons = comparison_table(reports)
     st.subheader("Is the difference real? Each comparison with its interval over runners")
-    st.markdown(comparison_text(comparisons))
-    sh.show_table(comparisons.round(3), "validation_comparisons", "val_comparisons")
+    st.markdown(content["comparison_text"])
+    sh.show_table(content["comparisons"], "validation_comparisons", "val_comparisons")
     st.caption(f"RMSE ratio: the model's mean RMSE over the baseline's (below 1: lower). The "
                f"interval resamples the held-out runners ({bm.N_BOOTSTRAP} bootstrap "
                "resamples, paired: both models on the same runners); with a few runners a "
                "percentile interval is optimistic, so the sign test and the Wilcoxon test "
                "over the runners' own means are beside it. *better* or *worse* only where the "
                "interval excludes 1; otherwise *indistinguishable*.")
-    st.info(observation_icc_text(reports))
+    st.info(content["observation_icc_text"])
     buttons()
     st.subheader("Per joint group")
-    sh.show_table(group_table(reports).round(3), "validation_groups", "val_groups")
+    sh.show_table(content["groups"], "validation_groups", "val_groups")
     st.caption("The moving curves of the hips, knees, ankles (and toes), trunk (pelvis to "
                "head) and arms (shoulder girdles to hands); empty where the cohort does not "
                "measure the group.")
-    coverage = coverage_table(reports)
     st.subheader("Prediction bands: coverage on held-out runners")
-    if coverage.empty:
+    if content["coverage"].empty:
         st.markdown("No model validated here has a prediction band (the PLS presets "
                     "predict the average runner only; the *mixed* preset has two).")
     else:
-        st.markdown(coverage_text(coverage, res.protocol))
-        sh.show_table(coverage.round(1), "validation_band_coverage", "val_coverage")
+        st.markdown(content["coverage_text"])
+        sh.show_table(content["coverage"], "validation_band_coverage", "val_coverage")
         st.caption("Pointwise band: % of the held-out runners' measured samples inside it; "
                    "whole-curve band: % of their curves wholly inside it. Both are "
                    "cross-validated residual bands, estimated inside each fold from that "
@@ -342,27 +150,14 @@ def comparison_section(reports: dict[str, dict], res, buttons=lambda: None) -> N
                    "range, then every scored angle and each joint group. Targets: pointwise "
                    ">= 88 %, whole-curve 85-95 %.")
     st.subheader("Stride duration")
-    durations = duration_table({p: r["duration"] for p, r in reports.items()})
-    st.markdown(duration_text(durations))
-    if not durations.empty:
-        sh.show_table(durations.round(3), "validation_duration", "val_duration")
-    if res.flat_variables:
-        with st.expander(f"The {len(res.flat_variables)} flat curves, apart"):
-            names = pd.DataFrame({"variable": list(res.flat_variables),
-                                  "name": [bm.variable_name(v) for v in res.flat_variables]})
-            sh.show_table(flat_table(reports).round(3), "validation_flat", "val_flat")
+    st.markdown(content["duration_text"])
+    if not content["durations"].empty:
+        sh.show_table(content["durations"], "validation_duration", "val_duration")
+    names = content["flat_names"]
+    if len(names):
+        with st.expander(f"The {len(names)} flat curves, apart"):
+            sh.show_table(content["flat"], "validation_flat", "val_flat")
             sh.show_table(names, "flat_curves", "val_flat_names")
-
-
-def coverage_text(coverage: pd.DataFrame, protocol: str) -> str:
-    """One sentence per band: its coverage over the moving angles with the interval."""
-    parts = [f"{row['model']}, {row['band']} band: **{row['moving']:.1f} %** "
-             f"(95 % interval over runners {row['95 % interval, low']:.1f}-"
-             f"{row['95 % interval, high']:.1f} %; runners {row['runners, min']:.0f}-"
-             f"{row['runners, max']:.0f} %)" for row in coverage.to_dict("records")]
-    note = ("" if protocol != "loo" else " Leaving one observation out, the model has seen "
-            "the runner's other trials, so bands built for new runners cover more.")
-    return "; ".join(parts) + "." + note
 
 
 REQUESTED = "val_requested"  # session key: validation keys asked for with a button
@@ -405,57 +200,52 @@ def request_buttons(src: str, protocol: str, pa: int, seed: int, shown) -> None:
                    f"{slow_reason(preset, protocol)}.")
 
 
-def detail_section(results: dict, reports: dict, obs) -> None:
+def detail_section(content: dict, results: dict, runs: dict[str, tuple], obs) -> None:
+    """One model in detail: its summary, every metric, Figs. 4-5, its worst observations
+    and one of them measured beside predicted."""
     st.subheader("One model in detail")
     current = sh.model_settings()[0]
-    presets = list(results)
+    presets = list(runs)
     preset = st.selectbox("Model", presets, index=presets.index(current) if current in presets
                           else 0, key="val_model", format_func=generator_label)
-    res, report = results[preset], reports[preset]
-    st.code(report["summary"], language=None)
+    detail = content["detail"][preset]
+    st.code(detail["summary"], language=None)
     with st.expander("Every metric, with its SD and percentiles (`res.stats()`)"):
-        stats = report["stats"]
-        sh.show_table(stats.assign(model=stats["model"].map(bm.VALIDATION_MODELS)),
-                      "validation_stats", "val_stats")
-    gen_obs = res.per_observation[res.per_observation["model"] == "generator"]
-    moving = res.per_curve[(res.per_curve["model"] == "generator")
-                           & (res.per_curve["kind"] == "angle") & res.per_curve["moving"]]
+        sh.show_table(detail["stats"], "validation_stats", "val_stats")
     c1, c2, c3 = st.columns(3)
     with c1:
-        sh.show_figure(bm.fig_histogram(gen_obs["icc"], "ICC(2,1) per observation (Fig. 4)",
+        sh.show_figure(bm.fig_histogram(detail["icc"], "ICC(2,1) per observation (Fig. 4)",
                                         "ICC (no unit)"), "icc_histogram", "val_icc")
     with c2:
-        sh.show_figure(bm.fig_histogram(moving["sem"], "SEM per curve, moving angles (Fig. 5)",
+        sh.show_figure(bm.fig_histogram(detail["sem"], "SEM per curve, moving angles (Fig. 5)",
                                         "SEM (deg)"), "sem_histogram", "val_sem")
     with c3:
-        sh.show_figure(bm.fig_histogram(moving["rmse"], "RMSE per curve, moving angles",
+        sh.show_figure(bm.fig_histogram(detail["rmse"], "RMSE per curve, moving angles",
                                         "RMSE (deg)"), "rmse_histogram", "val_rmse")
-    st.info(icc_comparison(report["stats"]) + " The paper's ICC 0.91 and SEM 4.16 deg come "
+    st.info(detail["icc_text"] + " The paper's ICC 0.91 and SEM 4.16 deg come "
             "from its own 18 runners under leave-one-observation-out: a different cohort and "
             "a weaker protocol, so they are not a score to beat.")
     st.subheader("Worst-predicted observations (by RMSE)")
     st.caption("rmse_deg: the mean RMSE of the observation's moving angle curves, in "
                "degrees; sem_mean: the mean of their SEMs (deg); icc: ICC(2,1) over the "
                "observation.")
-    worst = report["worst"]
-    sh.show_table(worst.head(10).round(3), "worst_predicted", "val_worst")
-    measured_vs_predicted(res, obs, worst)
+    sh.show_table(detail["worst"], "worst_predicted", "val_worst")
+    measured_vs_predicted(results[preset], runs[preset], obs, detail["order"],
+                          content["observations"])
 
 
-def measured_vs_predicted(res, obs, ranked: pd.DataFrame) -> None:
+def measured_vs_predicted(res, args: tuple, obs, order: list[int],
+                          labels: dict[int, str]) -> None:
+    """One observation of the run ``res`` (of the settings ``args``; worst first in
+    ``order``), measured and predicted: the two runners, and the curves."""
     st.subheader("Measured and predicted, side by side")
-    order = ranked["observation"].astype(int).tolist()
-    labels = {i: f"{i}: {obs.meta['subject'].iloc[i]} / {obs.meta['trial'].iloc[i]}"
-              for i in order}
     i = st.selectbox("Observation (worst first)", order, format_func=labels.get,
                      key="val_obs")
     measured = obs.W[i]
-    predicted = res.predictions["generator"][i]
     stride = float(sh.stride_seconds(obs.meta.iloc[[i]])[0])
     height = float(obs.meta["height_m"].iloc[i])
-    motions = [bm.Motion(measured, stride / len(measured)),
-               sh.synthesised_motion(predicted, stride, height,
-                                     float(obs.meta["speed_m_s"].iloc[i]), obs.observed)]
+    predicted = res.predictions["generator"][i]
+    motions = [bm.Motion(measured, stride / len(measured)), played_prediction(args, i, stride)]
     view = sh.runner_view("val")
     c1, c2 = st.columns(2)
     with c1:
@@ -501,12 +291,10 @@ def render() -> None:
     note = stored_text(st.session_state[STORED], any(not sh.settings_free(p) for p in results))
     if note:
         st.caption(note)
-    reports = {p: sh.validation_report(src, sh.N_SAMPLES, protocol, p, pa, seed)
-               for p in results}
-    first = next(iter(results.values()))
-    comparison_section(reports, first,
-                       lambda: request_buttons(src, protocol, pa, seed, results))
-    detail_section(results, reports, obs)
+    runs = {p: (src, sh.N_SAMPLES, protocol, p, pa, seed) for p in results}
+    content = page_content(runs)
+    comparison_section(content, lambda: request_buttons(src, protocol, pa, seed, results))
+    detail_section(content, results, runs, obs)
 
 
 if __name__ == "__main__":
