@@ -216,16 +216,25 @@ class ValidationResults:
         if spec is None or not metric.startswith(("rmse", "sem")):
             raise ValueError(f"metric {metric!r}; expected an error metric of stats() "
                              "(rmse_... or sem_...: lower is better)")
-        frame = self.per_observation if spec[0] == "obs" else self.per_curve
-        parts = {m: frame.iloc[self._positions[spec[0], spec[2]][m]] for m in self.models}
-        by_runner = {m: p.groupby("subject", sort=False)[spec[1]] for m, p in parts.items()}
-        sums = pd.DataFrame({m: g.sum() for m, g in by_runner.items()})
-        counts = pd.DataFrame({m: g.count() for m, g in by_runner.items()})
-        others = [m for m in self.models if m not in self.baselines]
-        pairs = [(m, b) for m in others for b in self.baselines]
-        pairs += [(self.models[0], m) for m in others[1:]]
-        out = paired_ratios(sums, counts, pairs, n_boot, level, seed)
-        return out.assign(metric=metric)
+        # The default resamples (what summary() and the app show) are drawn once per
+        # metric; other settings each time (the memo stays bounded by the metrics).
+        memo = self._comparisons if (n_boot, level, seed) == (N_BOOTSTRAP, 0.95, 0) else {}
+        if metric not in memo:
+            frame = self.per_observation if spec[0] == "obs" else self.per_curve
+            parts = {m: frame.iloc[self._positions[spec[0], spec[2]][m]] for m in self.models}
+            by_runner = {m: p.groupby("subject", sort=False)[spec[1]] for m, p in parts.items()}
+            sums = pd.DataFrame({m: g.sum() for m, g in by_runner.items()})
+            counts = pd.DataFrame({m: g.count() for m, g in by_runner.items()})
+            others = [m for m in self.models if m not in self.baselines]
+            pairs = [(m, b) for m in others for b in self.baselines]
+            pairs += [(self.models[0], m) for m in others[1:]]
+            memo[metric] = paired_ratios(sums, counts, pairs, n_boot, level, seed).assign(
+                metric=metric)
+        return memo[metric].copy()
+
+    @cached_property
+    def _comparisons(self) -> dict[str, pd.DataFrame]:
+        return {}  # metric -> comparisons() with the default resamples
 
     def _values(self, model: str, table: str, column: str, subset: str | None) -> pd.Series:
         df = self.per_observation if table == "obs" else self.per_curve
@@ -326,12 +335,12 @@ class ValidationResults:
     def summary(self) -> str:
         """Readable text: headline figures over the moving curves, then every metric."""
         full = self.stats()
-        table = full.set_index(["metric", "model"])
+        means = dict(zip(zip(full["metric"], full["model"]), full["mean"]))
         width = max(len(label) for label in (*self.labels.values(),
                                              *DURATION_MODELS.values())) + 2
 
         def cell(metric, model):
-            v = table.loc[(metric, model), "mean"]
+            v = means[metric, model]
             return f"{v:>10.3f}" if np.isfinite(v) else f"{'-':>10}"
 
         def rows(columns):
