@@ -266,11 +266,17 @@ class ValidationResults:
     @cached_property
     def _stats(self) -> pd.DataFrame:
         # Computed once per results object; stats() hands out copies of it.
-        rows = []
+        rows, columns = [], {}
         for key, _, table, column, subset in _METRICS:
+            df = self.per_observation if table == "obs" else self.per_curve
+            if (table, column) not in columns:
+                columns[table, column] = (df[column].to_numpy(dtype=float) if column in df
+                                          else None)
+            values = columns[table, column]
             for model in self.models:
-                rows.append({"metric": key, "model": model,
-                             **_describe(self._values(model, table, column, subset))})
+                picked = np.zeros(0) if values is None else \
+                    values[self._positions[table, subset][model]]
+                rows.append({"metric": key, "model": model, **_describe(picked)})
         return pd.DataFrame(rows)
 
     def duration_stats(self) -> pd.DataFrame:
