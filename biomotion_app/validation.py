@@ -72,7 +72,7 @@ def instant_presets(protocol: str) -> list[str]:
 def on_request_presets(protocol: str) -> list[str]:
     """The presets validated only when asked for: every one not run at once."""
     instant = instant_presets(protocol)
-    return [p for p in bm.list_presets()["name"] if p not in instant]
+    return [p for p in sh.preset_descriptions() if p not in instant]  # bm.list_presets order
 
 
 def slow_reason(preset: str, protocol: str) -> str:
