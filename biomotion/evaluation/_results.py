@@ -221,6 +221,7 @@ class ValidationResults:
         memo = self._comparisons if (n_boot, level, seed) == (N_BOOTSTRAP, 0.95, 0) else {}
         if metric not in memo:
             frame = self.per_observation if spec[0] == "obs" else self.per_curve
+            frame = frame[["subject", spec[1]]]  # only what is summed: a take of 2 columns
             parts = {m: frame.iloc[self._positions[spec[0], spec[2]][m]] for m in self.models}
             by_runner = {m: p.groupby("subject", sort=False)[spec[1]] for m, p in parts.items()}
             sums = pd.DataFrame({m: g.sum() for m, g in by_runner.items()})
@@ -442,8 +443,9 @@ class ValidationResults:
 
     def _metric_blocks(self, full: pd.DataFrame, width: int) -> list[str]:
         lines = []
+        by_metric = dict(tuple(full.groupby("metric", sort=False)))
         for key, heading, *_ in _METRICS:
-            part = full[full["metric"] == key]
+            part = by_metric[key]
             if part["n"].sum() == 0:
                 continue
             lines += ["", heading,
