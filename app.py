@@ -21,6 +21,7 @@ def main() -> None:
              for i, (file, title, icon) in enumerate(PAGES)]
     page = st.navigation(pages)
     _shared.work_pool()  # the worker processes start with the server's first page view
+    _shared.preload_validations()
     _shared.sidebar()
     page.run()
 

@@ -17,8 +17,10 @@ Caching rules (the app's performance rests on them):
 from __future__ import annotations
 
 import functools
+import logging
 import shutil
 import sys
+import threading
 import time
 import traceback
 import warnings
@@ -495,6 +497,36 @@ def validation_run(src: str, n_samples: int, protocol: str, preset: str, pa_iter
 
     res, from_disk = _validation_store().get_or_compute(key, compute, progress)
     return res, held or from_disk
+
+
+#: The protocol of the validations a server reads (or computes) at its first page view.
+PRELOAD_PROTOCOL = "loso"
+
+
+@st.cache_resource(show_spinner=False)
+def preload_validations() -> threading.Thread | None:
+    """Start, once per server with a worker pool, reading the validations the Validation
+    page opens with (the default cohort and settings, :data:`PRELOAD_PROTOCOL`, each of
+    :data:`INTERACTIVE_PRESETS`) in a background thread: from the data cache when stored
+    (``biomotion cache --warm``), else computed in the pool; so the first class to open the
+    page does not wait for them.  None without a pool (the in-process tests)."""
+    if work_pool() is None:
+        return None
+
+    def run() -> None:
+        for preset in INTERACTIVE_PRESETS:
+            try:
+                validation_run(DEFAULT_COHORT, N_SAMPLES, PRELOAD_PROTOCOL, preset,
+                               DEFAULT_PA_ITERATIONS, 0)
+            except Exception:  # noqa: BLE001 - a page asking for it computes it, or says why
+                traceback.print_exc(file=sys.stderr)
+
+    thread = threading.Thread(target=run, name="preload-validations", daemon=True)
+    # Its cached calls have no session, which Streamlit logs as a warning at each: not news.
+    logging.getLogger("streamlit.runtime.scriptrunner_utils.script_run_context").addFilter(
+        lambda record: record.threadName != thread.name)
+    thread.start()
+    return thread
 
 
 def validation(src: str, n_samples: int, protocol: str, preset: str, pa_iterations: int,

@@ -220,3 +220,24 @@ def test_the_generator_page_view_from_a_worker_is_the_one_made_here(monkeypatch,
             pd.testing.assert_frame_equal(there["report"], here["report"])
     finally:
         p.shutdown()
+
+
+def test_a_server_preloads_what_the_validation_page_opens_with(monkeypatch):
+    """At its first page view a server with a pool reads the runs the Validation page
+    shows first (its default protocol, each preset it runs at once, the default settings),
+    in the background; without a pool (these tests) it does nothing."""
+    from biomotion_app import _shared as sh
+    from biomotion_app import validation as page
+
+    asked = []
+    monkeypatch.setattr(sh, "validation_run", lambda *args: asked.append(args))
+    sh.preload_validations.clear()
+    assert sh.preload_validations() is None  # BIOMOTION_WORKERS=0
+    sh.preload_validations.clear()
+    monkeypatch.setattr(sh, "work_pool", lambda: object())
+    sh.preload_validations().join(10)
+    sh.preload_validations.clear()
+    assert sh.PRELOAD_PROTOCOL == next(iter(page.PROTOCOLS))  # the page's default
+    assert asked == [(sh.DEFAULT_COHORT, sh.N_SAMPLES, sh.PRELOAD_PROTOCOL, preset,
+                      sh.DEFAULT_PA_ITERATIONS, 0)
+                     for preset in page.instant_presets(sh.PRELOAD_PROTOCOL)]
