@@ -35,8 +35,9 @@ def class_code(text: str | None) -> str | None:
     if not text:
         return None
     if not CODE.fullmatch(text):
-        shown = text if len(text) <= 30 else text[:30] + "..."
-        raise ValueError(f"class code {shown!r} is not a code: expected 3-24 letters, digits "
+        shown = repr(text)  # cut after quoting: one odd character may quote as ten
+        shown = shown if len(shown) <= 40 else shown[:40] + "..."
+        raise ValueError(f"class code {shown} is not a code: expected 3-24 letters, digits "
                          "or hyphens, e.g. BIO-3A")
     return text.upper()
 

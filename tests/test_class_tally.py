@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 from scipy import stats
 
@@ -38,6 +38,7 @@ def test_a_class_code_that_is_not_one_is_refused_by_name(text):
         class_code(text)
 
 
+@example("\U000e0000" * 40)  # quoted as ten characters each: the message was 420 long
 @given(st.text(max_size=40))
 def test_class_code_accepts_only_codes(text):
     try:
