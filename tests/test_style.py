@@ -72,8 +72,8 @@ def test_samples_are_reproducible_by_seed_and_prefix_stable(mixed):
     d = mixed.sample(ONE, n=5, seed=4)
     for x, y in zip(a, b):
         assert_allclose(x.values, y.values, rtol=0, atol=0)
-    for x, y in zip(a, c):
-        assert_allclose(x.values, y.values, rtol=0, atol=0)
+    for x, y in zip(a, c):  # the same people (to rounding: BLAS blocks 3 and 5 rows apart)
+        assert_allclose(x.values, y.values, rtol=0, atol=1e-9)
     assert all(np.abs(x.values - y.values).max() > 1e-3 for x, y in zip(a, d))
     assert [x.style for x in a] == [Style(3, i) for i in range(5)]
     assert all(x.sampled and not np.allclose(x.values, x.mean_values) for x in a)
