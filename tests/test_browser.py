@@ -102,10 +102,10 @@ def server():
         [sys.executable, "-m", "streamlit", "run", "app.py", "--server.headless", "true",
          "--server.port", str(port), "--server.address", "127.0.0.1",
          "--browser.gatherUsageStats", "false"], cwd=ROOT,
-        # A server as deployed: its worker pool at the default size (the tests' setting of
-        # BIOMOTION_WORKERS=0 is for the in-process app tests).
-        env={**{k: v for k, v in os.environ.items() if k != "BIOMOTION_WORKERS"},
-             "PYTHONUNBUFFERED": "1"}, stdout=log, stderr=subprocess.STDOUT)
+        # A server as deployed, with its worker pools (one worker each: the tests' setting
+        # of BIOMOTION_WORKERS=0 is for the in-process app tests).
+        env={**os.environ, "BIOMOTION_WORKERS": "1", "PYTHONUNBUFFERED": "1"}, stdout=log,
+        stderr=subprocess.STDOUT)
     try:
         _wait_http(f"http://127.0.0.1:{port}/_stcore/health", 60)
         yield f"http://127.0.0.1:{port}", log
