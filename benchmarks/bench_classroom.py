@@ -26,7 +26,9 @@ Scenarios, all N sessions at once:
    parallel analysis that tells runs per seed).
 
 A cold run: remove ``validations/`` from the current cache entry
-(``biomotion cache`` names it) before starting.
+(``biomotion cache`` names it) before starting; with ``--moves 0`` the class
+opens Validation seconds after the server's first page view (no slider phase
+in which the server reads or computes its opening runs).
 
 Targets (issue 24, 20 users): slider move p95 <= 250 ms; validation with the
 shared settings p95 <= 2 s, each with their own seed p95 <= 5 s.  The server CPU
@@ -174,7 +176,10 @@ def start_server(options: tuple[str, ...] = (), workers: int | None = None
 
 def _describe(values_s: list[float]) -> dict:
     v = 1000 * np.asarray(values_s)
-    return {"n": int(len(v)), "median_ms": float(np.median(v)),
+    if not len(v):  # --moves 0
+        return {"n": 0, "median_ms": float("nan"), "p95_ms": float("nan"),
+                "max_ms": float("nan")}
+    return {"n": len(v), "median_ms": float(np.median(v)),
             "p95_ms": float(np.percentile(v, 95)), "max_ms": float(v.max())}
 
 
@@ -278,8 +283,9 @@ async def classroom(urls: list[str], pids: list[int], users: int, moves: int,
             "validation_same_settings": _describe(same),
             "validation_own_settings": _describe(distinct),
             # Server CPU (all processes) per event: what the load costs, whatever else runs.
-            "server_cpu_per_slider_move_ms": 1000 * (cpu["slider"] - cpu["start"]) / len(slider),
-            "slider_moves_repeating_an_earlier_motion": float(np.mean(repeats)),
+            "server_cpu_per_slider_move_ms": 1000 * (cpu["slider"] - cpu["start"])
+            / max(len(slider), 1),
+            "slider_moves_repeating_an_earlier_motion": float(np.mean(repeats or [0.0])),
             "server_cpu_validation_same_settings_s": cpu["same"] - cpu["slider"],
             "server_cpu_validation_own_settings_s": cpu["own"] - cpu["same"],
             "peak_memory_mb": memory}
