@@ -14,6 +14,8 @@ from biomotion_app._playback import in_place
 #: What :func:`generator_view` returns when this worker does not hold the model yet: the
 #: server sends it with the job again.
 NEED_MODEL = "need-model"
+#: Cycles of the Generator page's written motion that :func:`runner_view` plays and checks.
+VIEW_CYCLES = 3
 #: Fitted generators a worker holds, by the app's model key (least recently used dropped).
 _MODELS: OrderedDict = OrderedDict()
 _MODELS_MAX = 8
@@ -68,17 +70,18 @@ def runner_view(gen, inputs: dict, style_seed: int | None) -> dict:
     """What the Generator page shows for ``inputs`` (keywords of ``gen.cycle``) and a
     sampled individual's seed (None: the average runner): ``cycle`` (its feet locked),
     ``messages`` (its warnings but the range-of-motion ones, which the page words
-    itself), ``loop`` and ``written`` (:func:`~biomotion_app._playback.in_place` of three
-    cycles at two frames per sample), ``report`` (``bm.contact_report`` of ``written``
-    against the model's own curves) and ``corrections`` (``bm.joint_corrections``)."""
+    itself), ``loop`` and ``written`` (:func:`~biomotion_app._playback.in_place` of
+    :data:`VIEW_CYCLES` cycles at two frames per sample), ``report``
+    (``bm.contact_report`` of ``written`` against the model's own curves) and
+    ``corrections`` (``bm.joint_corrections``)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         cycle = gen.cycle(**inputs, style=None if style_seed is None else bm.Style(style_seed))
     messages = list(dict.fromkeys(str(w.message) for w in caught
                                   if not issubclass(w.category, bm.RangeOfMotionWarning)))
     # One solve of the locked feet serves the metrics, the runner and the physics report.
-    loop, written = in_place(cycle, n_cycles=3, frames_per_sample=2)
-    model = cycle.to_motion(n_cycles=3, fps=written.fps, root="model")
+    loop, written = in_place(cycle, n_cycles=VIEW_CYCLES, frames_per_sample=2)
+    model = cycle.to_motion(n_cycles=VIEW_CYCLES, fps=written.fps, root="model")
     return {"cycle": cycle, "messages": messages, "loop": loop, "written": written,
             "report": bm.contact_report(written, model=model),
             "corrections": bm.joint_corrections(written, model)}

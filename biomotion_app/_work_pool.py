@@ -203,6 +203,7 @@ class WorkPool:
         with self._lock:
             self._running -= 1
             job.state = "done"
+            job.args = ()  # a kept job holds its result, not its inputs (a cohort, a model)
             self._jobs.pop(job.key, None)
             self._by_id.pop(job.id, None)
             error = future.exception()

@@ -10,6 +10,7 @@ import streamlit as st
 
 import biomotion as bm
 from biomotion_app import _shared as sh
+from biomotion_app._jobs import VIEW_CYCLES
 from biomotion_app._markdown import literal
 from biomotion_app._progress_cache import progress_bar
 
@@ -410,7 +411,7 @@ def physics_section(cycle, view: dict) -> None:
     its feet cost (``bm.joint_corrections`` against the model's own curves), from
     :func:`biomotion_app._jobs.runner_view`."""
     st.subheader("Does the file obey the ground?")
-    written, n_cycles = view["written"], 3
+    written, n_cycles = view["written"], VIEW_CYCLES
     report = physics_table(view["report"])
     played = written.n_frames * written.frame_time / n_cycles
     st.markdown(physics_text(report, cycle, played, written.frame_time))
